@@ -47,7 +47,7 @@ def time_missions(n_tasks: int, n_agents: int, n_failures: int, missions: int) -
         t0 = _clocks()
         result = run_episode(env, policy, seed=seed)
         mission.append(np.subtract(_clocks(), t0))
-        failures += result.failures
+        failures += result.failures_injected
         repairs += result.local_repairs
         obs, _ = env.reset(seed=seed)  # the plan is cached now: replay the mission step by step
         while env.agents:

@@ -307,6 +307,6 @@ class Mission:
         return MissionResult(
             makespan_s=self.makespan_s, initial_makespan_s=float(self.initial.makespan_s),
             planner_calls=self.planner_calls, local_repairs=self.local_repairs,
-            repeated_tasks=len(st.completions) - distinct, failures=len(st.failures),
+            repeated_tasks=len(st.completions) - distinct, failures_injected=len(st.failures),
             failures_not_injected=self.failures_not_injected, tasks_completed=distinct,
             rounds=self.rounds, rounds_failed=self.rounds_failed)

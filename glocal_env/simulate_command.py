@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from glocal_env.config import INSERTIONS, REPLY_MODELS, MissionConfig
-from policies import POLICY_NAMES, EpisodeResult, make_policy, run_episode
+from glocal_env.state import MissionResult
+from policies import POLICY_NAMES, make_policy, run_episode
 
 RENDER_SUFFIXES = (".png", ".gif")
 
@@ -65,13 +66,14 @@ def _env_config(args: argparse.Namespace) -> dict[str, Any]:
     return config
 
 
-def _summary(args: argparse.Namespace, result: EpisodeResult) -> str:
+def _summary(args: argparse.Namespace, result: MissionResult) -> str:
     r = result
     lines = [
-        f"approach {args.approach}, seed {args.seed}: makespan {r.makespan:.1f} s "
-        f"(initial plan {r.initial_makespan:.1f} s)",
-        f"failures {r.failures}: local repairs {r.local_repairs}, planner calls {r.planner_calls}",
-        f"tasks completed {r.tasks_completed}, repeated {r.repeated_tasks}, decisions {r.steps}",
+        f"approach {args.approach}, seed {args.seed}: makespan {r.makespan_s:.1f} s "
+        f"(initial plan {r.initial_makespan_s:.1f} s)",
+        f"failures {r.failures_injected}: local repairs {r.local_repairs}, planner calls {r.planner_calls}",
+        f"tasks completed {r.tasks_completed}, repeated {r.repeated_tasks}, "
+        f"negotiation rounds {r.rounds} ({r.rounds_failed} failed)",
     ]
     if args.render is not None:
         lines.append(f"wrote {args.render}")

@@ -147,7 +147,7 @@ class MissionResult:
         planner_calls: re-plans requested after failures.
         local_repairs: failures fully repaired by negotiation.
         repeated_tasks: executions of tasks already completed.
-        failures: failures injected (= planner_calls + local_repairs).
+        failures_injected: failures injected (= planner_calls + local_repairs).
         failures_not_injected: drawn failures no robot qualified for before the end.
         tasks_completed: distinct tasks completed (n at the end).
         rounds: negotiation rounds held; rounds_failed: of which failed.
@@ -158,7 +158,7 @@ class MissionResult:
     planner_calls: int
     local_repairs: int
     repeated_tasks: int
-    failures: int
+    failures_injected: int
     failures_not_injected: int
     tasks_completed: int
     rounds: int

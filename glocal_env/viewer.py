@@ -228,7 +228,7 @@ def save_mission_animation(env: Any, policy: Any, path: str | Path, seed: int | 
         fps: GIF frames per second; dpi: pixels per inch (a frame is 8 x 6 inch).
 
     Returns:
-        the :class:`policies.episode.EpisodeResult` of the mission.
+        the mission's :class:`~glocal_env.state.MissionResult`.
     """
     from matplotlib.animation import PillowWriter
 

@@ -219,9 +219,9 @@ class Plan:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the ``glocal plan --json`` object)."""
         return {
-            "makespan": float(self.makespan_s),
+            "makespan_s": float(self.makespan_s),
             "routes": [[int(t) for t in r] for r in self.routes],
-            "finish_times": [float(x) for x in self.finish_times_s],
+            "finish_times_s": [float(x) for x in self.finish_times_s],
             "planner": self.planner,
             "seconds": float(self.seconds),
             "generations": int(self.generations),

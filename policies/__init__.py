@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from policies.base import BidPolicy, Policy, feature_index
-from policies.episode import EpisodeResult, run_episode
+from policies.episode import run_episode
 from policies.minmax_auction import MinMaxAuctionPolicy
 from policies.planner_only import PlannerOnlyPolicy
 from policies.registry import POLICY_NAMES, make_policy, register_policy
@@ -28,7 +28,6 @@ def __getattr__(name: str) -> Any:
 __all__ = [
     "POLICY_NAMES",
     "BidPolicy",
-    "EpisodeResult",
     "LearnedPolicy",
     "MinMaxAuctionPolicy",
     "PlannerOnlyPolicy",

@@ -81,7 +81,7 @@ def test_always_decline_is_planner_only():
         while env.agents:
             *_, infos = env.step(decline_all(env))
         res = env.mission.result()
-        assert res.local_repairs == 0 and res.planner_calls == res.failures
+        assert res.local_repairs == 0 and res.planner_calls == res.failures_injected
 
 
 def test_infos_report_outcomes():

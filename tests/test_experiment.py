@@ -27,8 +27,8 @@ def _strip(rows: list[dict]) -> list[dict]:
 
 def _row(**changes) -> dict:
     row = {c: 0 for c in ex.COLUMNS}
-    row.update(approach="glocal", planner="greedy", planner_latency=10.0, n_tasks=8, n_agents=4, failures=1,
-               rep=0, seed=123, makespan=1234.5678901234, initial_makespan=1000.1, wall_s=0.25)
+    row.update(approach="glocal", planner="greedy", planner_latency_s=10.0, n_tasks=8, n_agents=4, failures=1,
+               rep=0, seed=123, makespan_s=1234.5678901234, initial_makespan_s=1000.1, wall_s=0.25)
     row.update(changes)
     return row
 
@@ -79,7 +79,7 @@ def test_one_scenario_per_repetition_across_failure_counts():
     (job,) = ex.plan_jobs(ex.preset("smoke", n_tasks=(12,), n_agents=(10,), failures=(0, 3), reps=1))
     assert job.mission["min_holders"] == 4
     rows = ex.run_job(job)  # the real simulator: one scenario and initial plan for both failure counts
-    assert len(rows) == 4 and len({r["initial_makespan"] for r in rows}) == 1
+    assert len(rows) == 4 and len({r["initial_makespan_s"] for r in rows}) == 1
 
 
 @pytest.mark.parametrize(("changes", "match"), [
@@ -113,7 +113,7 @@ def test_unknown_preset_and_executor():
 
 def test_results_file_round_trip_and_truncated_last_line(tmp_path):
     path = tmp_path / ex.RESULTS_FILE
-    rows = [_row(rep=r, makespan=1000 / 3 + r) for r in range(3)]
+    rows = [_row(rep=r, makespan_s=1000 / 3 + r) for r in range(3)]
     with ex.ResultsWriter(path) as w:
         for r in rows:
             w.write(r)
@@ -124,7 +124,7 @@ def test_results_file_round_trip_and_truncated_last_line(tmp_path):
     assert path.read_text().endswith("\n")  # repaired in place
     with ex.ResultsWriter(path) as w:  # appends after the repaired file, no second header
         w.write(rows[0] | {"rep": 5})
-        w.write(rows[0] | {"makespan": 1.0})  # duplicate key: the first row wins
+        w.write(rows[0] | {"makespan_s": 1.0})  # duplicate key: the first row wins
     back = ex.read_results(path)
     assert len(back) == 4 and back[0] == rows[0]
     assert path.read_text().count("approach") == 1
@@ -172,17 +172,29 @@ def test_smoke_preset_end_to_end(smoke_run, capsys):
     assert sorted(keys) == sorted(ex.grid_keys(SMOKE))  # every (approach, cell, rep) exactly once
     for r in rows:
         assert r["seed"] == ex.mission_seed(0, r["n_tasks"], r["n_agents"], r["rep"])
-        assert r["tasks_completed"] == r["n_tasks"] and r["makespan"] > 0 and r["wall_s"] >= 0
+        assert r["tasks_completed"] == r["n_tasks"] and r["makespan_s"] > 0 and r["wall_s"] >= 0
         assert r["failures_injected"] <= r["failures"]
         if r["approach"] == "planner-only":
             assert r["local_repairs"] == 0 and r["planner_calls"] == r["failures_injected"]
     # common random numbers: both approaches of a repetition start from the same initial plan
     initial = {}
     for r in rows:
-        initial.setdefault((r["n_tasks"], r["rep"]), set()).add(r["initial_makespan"])
+        initial.setdefault((r["n_tasks"], r["rep"]), set()).add(r["initial_makespan_s"])
     assert all(len(v) == 1 for v in initial.values())
     no_failure = [r for r in rows if r["failures"] == 0]
-    assert {r["makespan"] for r in no_failure if r["rep"] == 0} == {no_failure[0]["makespan"]}
+    assert {r["makespan_s"] for r in no_failure if r["rep"] == 0} == {no_failure[0]["makespan_s"]}
+    # one record, one set of names: a row holds the mission's MissionResult under its own field names
+    import glocal_env
+    from planners import PlannerConfig
+    from policies import make_policy, run_episode
+
+    r = next(r for r in rows if r["failures"] == 2 and r["approach"] == "glocal")
+    job = next(j for j in ex.plan_jobs(SMOKE) if (j.n_tasks, j.n_agents, j.rep) == (r["n_tasks"], r["n_agents"], r["rep"]))
+    env = glocal_env.parallel_env(n_tasks=job.n_tasks, n_agents=job.n_agents, n_failures=2,
+                                  planner=PlannerConfig(job.planner, population=job.population,
+                                                        generations=job.generations), **job.mission)
+    expected = run_episode(env, make_policy("glocal"), seed=job.seed).to_dict()
+    assert {k: r[k] for k in expected} == expected
     with (out / "summary.csv").open() as f:
         summary = list(csv.DictReader(f))
     assert len(summary) == 2 * 3 and all(int(s["missions"]) == SMOKE.reps for s in summary)

@@ -55,7 +55,7 @@ def test_no_failures_runs_the_initial_plan_exactly():
     assert m.done and m.pending is None
     res = m.result()
     assert res.makespan_s == pytest.approx(res.initial_makespan_s, rel=1e-12)
-    assert res.tasks_completed == 14 and res.repeated_tasks == 0 and res.failures == 0
+    assert res.tasks_completed == 14 and res.repeated_tasks == 0 and res.failures_injected == 0
 
 
 @pytest.mark.parametrize("policy", sorted(POLICIES))
@@ -96,8 +96,8 @@ def test_mission_invariants(seed, n, m, k, f, policy, delay, model, insertion, r
         assert capable[a, j]
         assert not (state.agent_failed_s[a] < t)
     assert state.task_done.all() and res.tasks_completed == n
-    assert res.local_repairs + res.planner_calls == res.failures == len(state.failures)
-    assert res.failures + res.failures_not_injected == f
+    assert res.local_repairs + res.planner_calls == res.failures_injected == len(state.failures)
+    assert res.failures_injected + res.failures_not_injected == f
     assert res.repeated_tasks == len(state.completions) - n >= 0
     if policy == "decline":
         assert res.local_repairs == 0
@@ -177,7 +177,7 @@ def test_default_min_holders_injects_every_failure():
         mission = run(cfg, seed)
         assert mission.scenario.agent_capabilities.sum(axis=0).min() >= 4
         res = mission.result()
-        assert res.failures == 3 and res.failures_not_injected == 0, seed
+        assert res.failures_injected == 3 and res.failures_not_injected == 0, seed
 
 
 @pytest.mark.parametrize("kwargs, holders", [
@@ -254,4 +254,4 @@ def test_failure_event_lists_the_tasks_then_negotiated(seed):
         elif kind == "round":
             negotiated.append(info["task"])
     assert negotiated == listed  # every robot's reply is seen and capable robots bid: no planner call cuts a list short
-    assert mission.result().local_repairs == mission.result().failures
+    assert mission.result().local_repairs == mission.result().failures_injected

@@ -32,7 +32,7 @@ def assert_plan_of(record: dict, scenario, planner: str) -> None:
     routes = [np.array(r, dtype=np.int64) for r in record["routes"]]
     assert len(routes) == scenario.n_agents
     assert sorted(int(t) for r in routes for t in r) == list(range(scenario.n_tasks))  # 0-based, each once
-    assert record["makespan"] == state.makespan(routes)
+    assert record["makespan_s"] == state.makespan(routes)
     assert record["planner"] == planner
     for key in ("seconds", "generations", "population", "evaluations"):
         assert record[key] >= 0
@@ -44,14 +44,14 @@ def test_generated_scenario_matches_python_api(capsys) -> None:
     sc = generate_scenario(15, 4, 2, seed=5)
     assert_plan_of(record, sc, "greedy")
     api = plan(PlanningState.initial(sc), "greedy", seed=5).to_dict()
-    assert record["makespan"] == api["makespan"] and record["routes"] == api["routes"]
+    assert record["makespan_s"] == api["makespan_s"] and record["routes"] == api["routes"]
     assert record["scenario"] == sc.name
 
 
 def test_seed_changes_the_generated_scenario(capsys) -> None:
     a = run_json(capsys, "--tasks", "12", "--agents", "3", "--seed", "1", "--planner", "greedy")
     b = run_json(capsys, "--tasks", "12", "--agents", "3", "--seed", "2", "--planner", "greedy")
-    assert a["makespan"] != b["makespan"]
+    assert a["makespan_s"] != b["makespan_s"]
 
 
 def test_human_summary(capsys) -> None:
@@ -71,7 +71,7 @@ def test_save_scenario_then_plan_it(tmp_path: Path, capsys) -> None:
     assert load_scenario(saved) == generate_scenario(10, 3, seed=9)
     assert json.loads(out.read_text(encoding="utf-8")) == first
     again = run_json(capsys, "--scenario", str(saved), "--planner", "greedy")
-    assert again["makespan"] == first["makespan"] and again["routes"] == first["routes"]
+    assert again["makespan_s"] == first["makespan_s"] and again["routes"] == first["routes"]
 
 
 def test_ectsp_small_folder_and_to_depots(tmp_path: Path, capsys) -> None:
@@ -81,7 +81,7 @@ def test_ectsp_small_folder_and_to_depots(tmp_path: Path, capsys) -> None:
     assert_plan_of(open_routes, sc, "greedy")
     to_depots = run_json(capsys, "--ectsp", str(folder), "--to-depots", "--planner", "greedy")
     assert_plan_of(to_depots, sc.with_route_end("nearest_depot"), "greedy")
-    assert to_depots["makespan"] > open_routes["makespan"]
+    assert to_depots["makespan_s"] > open_routes["makespan_s"]
 
 
 def test_shared_ectsp_and_tsplib(shared_benchmarks: Path, capsys) -> None:
@@ -153,7 +153,7 @@ def check_search_planner(capsys, name: str, extra: list[str]) -> None:
     assert_plan_of(record, sc, name)
     assert run_json(capsys, *argv)["routes"] == record["routes"]  # deterministic for a seed
     greedy = plan(PlanningState.initial(sc), "greedy").makespan_s
-    assert record["makespan"] <= greedy * (1 + 1e-9) or name == "ga"
+    assert record["makespan_s"] <= greedy * (1 + 1e-9) or name == "ga"
 
 
 def test_ga_planner(capsys) -> None:
@@ -164,7 +164,7 @@ def test_ga_planner(capsys) -> None:
     assert record["population"] == 20 and 1 <= record["generations"] <= 15 and record["evaluations"] > 0
     api = plan(PlanningState.initial(generate_scenario(8, 3, seed=3)),
                PlannerConfig("ga", population=20, generations=15), seed=3).to_dict()
-    assert record["routes"] == api["routes"] and record["makespan"] == api["makespan"]
+    assert record["routes"] == api["routes"] and record["makespan_s"] == api["makespan_s"]
 
 
 def test_memetic_planner(capsys) -> None:
@@ -185,7 +185,7 @@ def test_real_subprocess(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     record = json.loads(done.stdout)
     api = plan(PlanningState.initial(generate_scenario(10, 3, seed=2)), "greedy", seed=2).to_dict()
-    assert record["makespan"] == api["makespan"] and record["routes"] == api["routes"]
+    assert record["makespan_s"] == api["makespan_s"] and record["routes"] == api["routes"]
     failed = subprocess.run([sys.executable, "-m", "glocal_env.cli", "plan", "--tsplib", "x.tsp"],
                             capture_output=True, text=True, cwd=tmp_path, timeout=300, check=False)
     assert failed.returncode == 2 and failed.stderr.strip() == "glocal plan: error: --agents: required with --tsplib"

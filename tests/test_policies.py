@@ -11,7 +11,6 @@ import policies
 from glocal_env.observation import FEATURES
 from policies import (
     POLICY_NAMES,
-    EpisodeResult,
     MinMaxAuctionPolicy,
     PlannerOnlyPolicy,
     Policy,
@@ -157,12 +156,6 @@ def test_register_a_user_policy(monkeypatch):
         policies.feature_index("no_such_feature")
 
 
-def test_episode_result_to_dict():
-    r = EpisodeResult(1.0, 2.0, 1, 2, 0, 3, 10, 4)
-    assert r.to_dict() == {"makespan": 1.0, "initial_makespan": 2.0, "planner_calls": 1, "local_repairs": 2,
-                           "repeated_tasks": 0, "failures": 3, "tasks_completed": 10, "steps": 4}
-
-
 def test_run_episode_rejects_a_non_env():
     with pytest.raises(TypeError, match="env"):
         run_episode(object(), WillingnessPolicy(), seed=0)
@@ -183,22 +176,19 @@ def test_run_episode_plays_a_whole_mission(name):
     result = run_episode(env, make_policy(name), seed=3)
     mission = env.unwrapped.mission
     assert mission.done and not env.agents
-    r = mission.result()
-    assert (result.makespan, result.initial_makespan) == (r.makespan_s, r.initial_makespan_s)
-    for field in ("planner_calls", "local_repairs", "repeated_tasks", "failures", "tasks_completed"):
-        assert getattr(result, field) == getattr(r, field)
-    assert result.tasks_completed == 24 and result.failures >= 1
-    assert result.local_repairs + result.planner_calls == result.failures
-    assert result.makespan >= max(t for _, t in mission.state.failures)
+    assert result == mission.result()  # one record: run_episode returns the mission's own MissionResult
+    assert result.tasks_completed == 24 and result.failures_injected >= 1
+    assert result.local_repairs + result.planner_calls == result.failures_injected
+    assert result.makespan_s >= max(t for _, t in mission.state.failures)
     if name == "planner-only":
-        assert result.local_repairs == 0 and result.steps == result.failures
+        assert result.local_repairs == 0 and result.rounds == result.rounds_failed == result.failures_injected
 
 
 def test_same_seed_same_result_and_frames_seen():
     seen = []
     first = run_episode(small_env(), WillingnessPolicy(), seed=11, on_step=lambda e: seen.append(e.unwrapped.mission.rounds))
     assert run_episode(small_env(), WillingnessPolicy(), seed=11) == first
-    assert seen == sorted(seen) and len(seen) == first.steps + 1
+    assert seen == sorted(seen) and len(seen) == max(first.rounds, 1) + 1
     assert any(run_episode(small_env(), WillingnessPolicy(), seed=s) != first for s in (12, 13))
 
 

@@ -15,7 +15,8 @@ from glocal_env.scenario import generate_scenario
 from policies import make_policy, run_episode
 
 SMALL = ["--tasks", "20", "--agents", "4", "--failures", "2", "--planner", "greedy", "--seed", "5"]
-KEYS = {"makespan", "planner_calls", "local_repairs", "repeated_tasks", "failures", "tasks_completed"}
+KEYS = {"makespan_s", "initial_makespan_s", "planner_calls", "local_repairs", "repeated_tasks", "failures_injected",
+        "failures_not_injected", "tasks_completed", "rounds", "rounds_failed"}
 
 
 def simulate_json(capsys, *extra: str) -> dict:
@@ -28,7 +29,7 @@ def simulate_json(capsys, *extra: str) -> dict:
 @pytest.mark.parametrize("approach", ["glocal", "planner-only", "minmax-auction"])
 def test_json_equals_the_python_api(capsys, approach):
     got = simulate_json(capsys, "--approach", approach)
-    assert KEYS <= set(got) and got["approach"] == approach
+    assert set(got) == KEYS | {"approach", "seed"} and got["approach"] == approach
     env = glocal_env.parallel_env(n_tasks=20, n_agents=4, n_failures=2, planner="greedy")
     expected = run_episode(env, make_policy(approach), seed=5).to_dict()
     assert {k: got[k] for k in expected} == expected
@@ -37,9 +38,9 @@ def test_json_equals_the_python_api(capsys, approach):
 def test_options_reach_the_mission(capsys):
     base = simulate_json(capsys, "--approach", "planner-only")
     slow = simulate_json(capsys, "--approach", "planner-only", "--planner-latency", "500")
-    assert base["planner_calls"] >= 1 and slow["makespan"] > base["makespan"]
+    assert base["planner_calls"] >= 1 and slow["makespan_s"] > base["makespan_s"]
     every = simulate_json(capsys, "--reply-model", "all", "--insertion", "append")
-    assert every["planner_calls"] + every["local_repairs"] == every["failures"]
+    assert every["planner_calls"] + every["local_repairs"] == every["failures_injected"]
 
 
 def test_summary_and_render(capsys, tmp_path):
@@ -76,4 +77,4 @@ def test_subprocess_json(tmp_path):
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout)
     env = glocal_env.parallel_env(n_tasks=20, n_agents=4, n_failures=2, planner="greedy")
-    assert got["makespan"] == run_episode(env, make_policy("glocal"), seed=5).makespan  # same result in another process
+    assert got["makespan_s"] == run_episode(env, make_policy("glocal"), seed=5).makespan_s  # same result in another process

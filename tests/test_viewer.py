@@ -88,7 +88,8 @@ def test_viewer_validates_dpi():
 # --------------------------------------------------------------------------- whole missions
 
 import glocal_env  # noqa: E402
-from policies import EpisodeResult, WillingnessPolicy, run_episode  # noqa: E402
+from glocal_env.state import MissionResult  # noqa: E402
+from policies import WillingnessPolicy, run_episode  # noqa: E402
 
 CONFIG = {"n_tasks": 16, "n_agents": 4, "n_failures": 2, "planner": "greedy"}
 
@@ -96,7 +97,7 @@ CONFIG = {"n_tasks": 16, "n_agents": 4, "n_failures": 2, "planner": "greedy"}
 def test_png_of_a_whole_mission(tmp_path):
     path = tmp_path / "mission.png"
     result = viewer.save_mission_animation(glocal_env.parallel_env(**CONFIG), WillingnessPolicy(), path, seed=2)
-    assert isinstance(result, EpisodeResult)
+    assert isinstance(result, MissionResult)
     assert result == run_episode(glocal_env.parallel_env(**CONFIG), WillingnessPolicy(), seed=2)
     with Image.open(path) as img:
         assert img.format == "PNG" and img.size == (640, 480)
@@ -107,7 +108,7 @@ def test_gif_has_a_frame_per_decision_and_the_end(tmp_path):
     result = viewer.save_mission_animation(CONFIG, WillingnessPolicy(), path, seed=2, dpi=40)
     with Image.open(path) as img:
         assert img.format == "GIF" and img.size == (320, 240)
-        assert img.n_frames == result.steps + 1 >= 2
+        assert img.n_frames == max(result.rounds, 1) + 1 >= 2
 
 
 def test_animation_rejects_other_files(tmp_path):

@@ -34,20 +34,20 @@ from typing import Any
 
 import numpy as np
 
-COLUMNS = (
-    "approach", "planner", "planner_latency", "n_tasks", "n_agents", "failures", "rep", "seed",
-    "makespan", "initial_makespan", "planner_calls", "local_repairs", "repeated_tasks",
-    "tasks_completed", "failures_injected", "wall_s",
-)
-"""``results.csv`` columns: ``planner_latency`` [s simulated], ``makespan`` and
-``initial_makespan`` [s simulated], ``failures`` is the cell's configured count,
-``failures_injected`` what the mission actually injected, ``wall_s`` the mission's wall
-time [s] (excluding the shared initial plan; the only column that varies between runs)."""
-_TYPES: dict[str, type] = {c: int for c in COLUMNS}
-_TYPES.update(approach=str, planner=str, planner_latency=float, makespan=float,
-              initial_makespan=float, wall_s=float)
-KEY = ("approach", "planner", "planner_latency", "n_tasks", "n_agents", "failures", "rep")
+from glocal_env.state import MissionResult
+
+KEY = ("approach", "planner", "planner_latency_s", "n_tasks", "n_agents", "failures", "rep")
 """Columns identifying one mission of the grid (resume key; rows are sorted by it)."""
+COLUMNS = (*KEY, "seed", *(f.name for f in fields(MissionResult)), "wall_s")
+"""``results.csv`` columns: the grid's :data:`KEY` (``planner_latency_s`` [s simulated],
+``failures`` the cell's configured count), the mission ``seed``, every field of
+:class:`~glocal_env.state.MissionResult` under its own name (``makespan_s``,
+``initial_makespan_s`` [s simulated], ``failures_injected`` what the mission actually injected,
+``rounds`` ...), and ``wall_s`` the mission's wall time [s] (excluding the shared initial plan;
+the only column that varies between runs)."""
+_TYPES: dict[str, type] = {c: int for c in COLUMNS}
+_TYPES.update(approach=str, planner=str, planner_latency_s=float, wall_s=float)
+_TYPES.update({f.name: float for f in fields(MissionResult) if f.type in (float, "float")})
 RESULTS_FILE, SETTINGS_FILE = "results.csv", "experiment.json"
 
 Row = dict[str, Any]
@@ -257,12 +257,9 @@ def run_job(job: Job) -> list[Row]:
             r = run_episode(env, policy, seed=job.seed)
             wall_s = time.perf_counter() - t0
             rows.append({
-                "approach": approach, "planner": job.planner, "planner_latency": float(latency_s),
+                "approach": approach, "planner": job.planner, "planner_latency_s": float(latency_s),
                 "n_tasks": job.n_tasks, "n_agents": job.n_agents, "failures": failures, "rep": job.rep,
-                "seed": job.seed, "makespan": r.makespan, "initial_makespan": r.initial_makespan,
-                "planner_calls": r.planner_calls, "local_repairs": r.local_repairs,
-                "repeated_tasks": r.repeated_tasks, "tasks_completed": r.tasks_completed,
-                "failures_injected": r.failures, "wall_s": wall_s,
+                "seed": job.seed, **r.to_dict(), "wall_s": wall_s,
             })
         env.close()
     return rows
@@ -309,7 +306,7 @@ def grid_keys(config: ExperimentConfig) -> set[tuple]:
 def sort_rows(rows: Iterable[Row], approaches: Sequence[str] = ()) -> list[Row]:
     """Rows in a deterministic order: by planner, latency, cell, rep, then ``approaches`` order / name."""
     order = {a: i for i, a in enumerate(approaches)}
-    return sorted(rows, key=lambda r: (r["planner"], r["planner_latency"], r["n_tasks"], r["n_agents"],
+    return sorted(rows, key=lambda r: (r["planner"], r["planner_latency_s"], r["n_tasks"], r["n_agents"],
                                        r["failures"], r["rep"], order.get(r["approach"], len(order)),
                                        r["approach"]))
 
@@ -505,12 +502,12 @@ def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence
     files = [write_csv(out / "summary.csv", summary),
              write_csv(out / "table1.csv", [c for c in comparison if c["failures"] >= 1]),
              write_csv(out / "repair.csv", repair)]
-    combos = sorted({(r["planner"], r["planner_latency"]) for r in rows})
+    combos = sorted({(r["planner"], r["planner_latency_s"]) for r in rows})
     for planner, latency in combos:
         suffix = "" if len(combos) == 1 else f"_{planner}_{latency:g}s"
-        mine = [r for r in rows if (r["planner"], r["planner_latency"]) == (planner, latency)]
+        mine = [r for r in rows if (r["planner"], r["planner_latency_s"]) == (planner, latency)]
         files.append(figures.fig4_mean_makespan(
-            [s for s in summary if (s["planner"], s["planner_latency"]) == (planner, latency)],
+            [s for s in summary if (s["planner"], s["planner_latency_s"]) == (planner, latency)],
             approaches, out / f"fig4{suffix}.png"))
         files.append(figures.fig5_distributions(mine, approaches, out / f"fig5{suffix}.png"))
         for approach in approaches:

@@ -86,8 +86,8 @@ def format_report(report: Report) -> str:
     each approach's tests against the reference, local-repair rates and break-even latencies."""
     by_cell: dict[tuple, list[dict]] = {}
     for s in report.summary:
-        by_cell.setdefault((s["planner"], s["planner_latency"]), []).append(s)
-    tests = {(c["planner"], c["planner_latency"], c["n_tasks"], c["n_agents"], c["failures"], c["approach"]): c
+        by_cell.setdefault((s["planner"], s["planner_latency_s"]), []).append(s)
+    tests = {(c["planner"], c["planner_latency_s"], c["n_tasks"], c["n_agents"], c["failures"], c["approach"]): c
              for c in report.comparison if c["failures"] >= 1}
     width = max([len(s["approach"]) for s in report.summary] + [8])
     lines = []
@@ -111,7 +111,7 @@ def format_report(report: Report) -> str:
     lines.append("planner / local: mean re-plans by the planner / failures repaired by the agents per mission")
     for r in report.repair:
         if r["local_repairs"]:
-            lines.append(f"local-repair success rate, {r['approach']} ({r['planner']}, {r['planner_latency']:g} s), "
+            lines.append(f"local-repair success rate, {r['approach']} ({r['planner']}, {r['planner_latency_s']:g} s), "
                          f"{r['n_tasks']} tasks: {100 * r['local_repair_rate']:.0f} % "
                          f"({r['local_repairs']} of {r['local_repairs'] + r['planner_calls']} failures; "
                          f"paper: {PAPER_REPAIR_RATE})")

@@ -74,7 +74,7 @@ def fig5_distributions(rows: Sequence[Row], approaches: Sequence[str], path: Pat
         for j, f in enumerate(failures):
             ax = axes[i][j]
             cell = [r for r in rows if (r["n_tasks"], r["n_agents"]) == inst and int(r["failures"]) == f]
-            values = {a: np.array([r["makespan"] for r in cell if r["approach"] == a]) for a in approaches}
+            values = {a: np.array([r["makespan_s"] for r in cell if r["approach"] == a]) for a in approaches}
             pooled = np.concatenate([v for v in values.values() if v.size] or [np.zeros(1)])
             bins = np.histogram_bin_edges(pooled, bins=min(15, max(4, pooled.size // 4)))
             for k, (approach, v) in enumerate(values.items()):
@@ -133,15 +133,15 @@ def latency_sweep(comparison: Sequence[Row], path: Path) -> Path:
         curves = sorted({(c["planner"], c["approach"], int(c["failures"])) for c in mine})
         for k, curve in enumerate(curves):
             pts = sorted((c for c in mine if (c["planner"], c["approach"], int(c["failures"])) == curve),
-                         key=lambda c: c["planner_latency"])
-            lat = [c["planner_latency"] for c in pts]
+                         key=lambda c: c["planner_latency_s"])
+            lat = [c["planner_latency_s"] for c in pts]
             colour = _COLOURS[k % len(_COLOURS)]
             ax.plot(lat, [c["diff_mean"] for c in pts], marker="o", color=colour,
                     label=f"{curve[1]} ({curve[0]}), f={curve[2]}")
             ax.fill_between(lat, [c["diff_q25"] for c in pts], [c["diff_q75"] for c in pts],
                             color=colour, alpha=0.15)
         ax.axhline(0.0, color="black", linewidth=0.8)
-        positive = sorted({c["planner_latency"] for c in mine if c["planner_latency"] > 0})
+        positive = sorted({c["planner_latency_s"] for c in mine if c["planner_latency_s"] > 0})
         if len(positive) > 1 and positive[-1] / positive[0] > 20:  # a geometric sweep
             ax.set_xscale("symlog", linthresh=positive[0])
             ax.set_xlim(left=0.0)

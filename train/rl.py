@@ -231,8 +231,8 @@ class MissionMixture(ParallelEnv):
         if not self.env.agents:
             r = self.env.unwrapped.mission.result()
             n, f, p = self.cells[self.cell]
-            self.last_episode = {"n_tasks": n, "failures": f, "planner": p, "makespan": float(r.makespan_s),
-                                 "initial_makespan": float(r.initial_makespan_s),
+            self.last_episode = {"n_tasks": n, "failures": f, "planner": p, "makespan_s": float(r.makespan_s),
+                                 "initial_makespan_s": float(r.initial_makespan_s),
                                  "planner_calls": int(r.planner_calls), "local_repairs": int(r.local_repairs)}
         return obs, rewards, term, trunc, infos
 
@@ -254,7 +254,7 @@ def validation_seeds(config: TrainConfig) -> list[int]:
 
 
 def validate(config: TrainConfig, policy: Any, seeds: Sequence[int]) -> list[Any]:
-    """Play each validation mission under ``policy``; the :class:`~policies.episode.EpisodeResult` s."""
+    """Play each validation mission under ``policy``; their :class:`~glocal_env.state.MissionResult` s."""
     from policies import run_episode
 
     env = MissionMixture(config, bid_mode="decline")  # policies act with bids already
@@ -350,7 +350,7 @@ def pretrain(model: Any, config: TrainConfig, out: Path) -> dict[str, float]:
     return {"samples": float(len(obs)), **{k: float(v) for k, v in log[-1].items() if k != "epoch"}}
 
 
-EPISODE_COLUMNS = ("timesteps", "wall_s", "n_tasks", "failures", "planner", "makespan", "initial_makespan",
+EPISODE_COLUMNS = ("timesteps", "wall_s", "n_tasks", "failures", "planner", "makespan_s", "initial_makespan_s",
                    "planner_calls", "local_repairs")
 EVAL_COLUMNS = ("phase", "timesteps", "wall_s", "ratio_vs_glocal", "ratio_vs_minmax", "planner_call_share")
 """``eval.csv``: mean over validation missions of makespan / the baseline's on the same mission,
@@ -359,7 +359,7 @@ random initial network), ``cloned`` (after behaviour cloning) or ``ppo``."""
 
 
 def _ratios(results: Sequence[Any], baseline: Sequence[Any]) -> float:
-    return float(np.mean([r.makespan / max(b.makespan, 1e-9) for r, b in zip(results, baseline)]))
+    return float(np.mean([r.makespan_s / max(b.makespan_s, 1e-9) for r, b in zip(results, baseline)]))
 
 
 def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None = None,
@@ -453,7 +453,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
             if phase == "ppo" and self.model.num_timesteps == 0 and config.pretrain_steps > 0:
                 phase = "cloned"
             calls = sum(r.planner_calls for r in results)
-            injected = sum(r.failures for r in results)
+            injected = sum(r.failures_injected for r in results)
             self._evals[1].writerow({"phase": phase, "timesteps": self.model.num_timesteps, "wall_s": self._wall(),
                                      "ratio_vs_glocal": _ratios(results, baselines["glocal"]),
                                      "ratio_vs_minmax": _ratios(results, baselines["minmax-auction"]),

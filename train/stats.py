@@ -2,7 +2,7 @@
 
 Rows are plain dicts, one per mission (the columns of ``results.csv``, see
 :data:`train.experiment.COLUMNS`). A *cell* is one point of the grid:
-``(planner, planner_latency, n_tasks, n_agents, failures)``; a cell holds one row per
+``(planner, planner_latency_s, n_tasks, n_agents, failures)``; a cell holds one row per
 approach and repetition. Missions of the same cell and repetition share their seed
 (common random numbers), so approaches are compared *paired by repetition*.
 
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
-CELL = ("planner", "planner_latency", "n_tasks", "n_agents", "failures")
+CELL = ("planner", "planner_latency_s", "n_tasks", "n_agents", "failures")
 REFERENCE = "planner-only"
 
 Row = dict[str, Any]
@@ -81,7 +81,7 @@ def summarize(rows: Iterable[Row]) -> list[Row]:
     """
     out = []
     for key, group in _group(rows, (*CELL, "approach")).items():
-        ms = np.array([r["makespan"] for r in group], dtype=float)
+        ms = np.array([r["makespan_s"] for r in group], dtype=float)
         q25, q50, q75 = quartiles(ms)
         calls = np.array([r["planner_calls"] for r in group], dtype=float)
         repairs = np.array([r["local_repairs"] for r in group], dtype=float)
@@ -94,7 +94,7 @@ def summarize(rows: Iterable[Row]) -> list[Row]:
             "makespan_q25": q25,
             "makespan_q75": q75,
             "makespan_iqr": q75 - q25,
-            "initial_makespan_mean": float(np.mean([r["initial_makespan"] for r in group])),
+            "initial_makespan_mean": float(np.mean([r["initial_makespan_s"] for r in group])),
             "planner_calls_mean": float(calls.mean()),
             "planner_calls_total": int(calls.sum()),
             "local_repairs_mean": float(repairs.mean()),
@@ -120,7 +120,7 @@ def compare(rows: Iterable[Row], reference: str = REFERENCE) -> list[Row]:
     for key, group in by_cell.items():
         per_approach: dict[str, dict[int, float]] = defaultdict(dict)
         for r in group:
-            per_approach[r["approach"]][int(r["rep"])] = float(r["makespan"])
+            per_approach[r["approach"]][int(r["rep"])] = float(r["makespan_s"])
         ref = per_approach.get(reference)
         if not ref:
             continue
@@ -160,7 +160,7 @@ def repair_share(rows: Iterable[Row]) -> list[Row]:
     ``local_repair_rate = local_repairs / (local_repairs + planner_calls)`` (the paper
     reports 67-88 % for GLocal; planner-only scores 0 by construction).
     """
-    keys = ("planner", "planner_latency", "n_tasks", "n_agents", "approach")
+    keys = ("planner", "planner_latency_s", "n_tasks", "n_agents", "approach")
     out = []
     for key, group in _group((r for r in rows if int(r["failures"]) >= 1), keys).items():
         repairs = sum(int(r["local_repairs"]) for r in group)
@@ -198,8 +198,8 @@ def latency_sweep(comparison: Iterable[Row]) -> list[Row]:
     keys = ("planner", "n_tasks", "n_agents", "failures", "approach")
     out = []
     for key, group in _group(comparison, keys).items():
-        group = sorted(group, key=lambda r: float(r["planner_latency"]))
-        lat = [float(r["planner_latency"]) for r in group]
+        group = sorted(group, key=lambda r: float(r["planner_latency_s"]))
+        lat = [float(r["planner_latency_s"]) for r in group]
         diff = [float(r["diff_mean"]) for r in group]
         out.append({**dict(zip(keys, key)), "latencies": len(lat),
                     "break_even_latency": break_even_latency(lat, diff)})
