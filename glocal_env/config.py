@@ -54,6 +54,7 @@ INSERTIONS = ("cheapest", "append")
 _GENERATED_CAPABILITIES_PER_AGENT: int = inspect.signature(generate_scenario).parameters[
     "capabilities_per_agent"].default[1]
 REPLY_MODELS = ("delayed", "all")
+REPLAN_MODES = ("blocking", "background")
 
 
 def _check_int(name: str, value: Any, low: int) -> None:
@@ -112,6 +113,10 @@ class MissionConfig:
         settle_ticks: after a fully local repair t_rp = t_f + settle_ticks (paper: 3).
         reward_scale_s: makespan scale of the env's reward [s]; ``None`` = the mission's
             initial plan makespan (episode return = -makespan / initial makespan).
+        replan: ``"blocking"`` (the paper's: a round without a taker stops the team, which
+            idles while the planner runs) or ``"background"`` (the team repairs locally and
+            keeps working while a plan for the predicted state at its arrival is computed;
+            adopted only if shorter: :mod:`glocal_env.background`).
     """
 
     n_tasks: int = 50
@@ -134,6 +139,7 @@ class MissionConfig:
     failure_window: tuple[float, float] = (0.2, 0.8)
     settle_ticks: int = 3
     reward_scale_s: float | None = None
+    replan: str = "blocking"
 
     def __post_init__(self) -> None:
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -179,6 +185,8 @@ class MissionConfig:
         _check_int("settle_ticks", self.settle_ticks, 0)
         if self.reward_scale_s is not None:
             _check_float("reward_scale_s", self.reward_scale_s, 0.0, strict=True)
+        if self.replan not in REPLAN_MODES:
+            raise ValueError(f"replan: expected one of {REPLAN_MODES}, got {self.replan!r}")
 
     @property
     def holders_per_capability(self) -> int:

@@ -177,6 +177,7 @@ class GlocalParallelEnv(ParallelEnv):
             "planner_called": bool(outcome is not None and outcome.planner_called),
             "planner_calls": mission.planner_calls,
             "local_repairs": mission.local_repairs,
+            "plans_adopted": mission.plans_adopted,
             "failures": len(mission.state.failures),
             "rounds": mission.rounds,
             "time_s": float(mission.state.time_s),

@@ -27,7 +27,9 @@ settle_ticks. The first round without a taker cancels the rest: every robot drop
 tasks (progress of a task in execution is lost) and idles where it stands while the
 planner runs for ``planner_latency_s``; its plan covers every task the team believes
 unfinished from the robots' positions, and t_rp = its arrival time. A planner-only
-team is a team whose robots always decline.
+team is a team whose robots always decline. With ``replan="background"`` the team
+never stops: rounds without a taker pool their task and every failure requests a plan
+that is adopted on arrival only if shorter (:mod:`glocal_env.background`).
 
 Seeding: one ``SeedSequence(seed)`` spawns independent streams for the scenario, the
 planner, the failures (pre-drawn uniforms per failure), the replies (one stream per
@@ -44,7 +46,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from glocal_env import dynamics
+from glocal_env import background, dynamics
 from glocal_env.config import MissionConfig
 from glocal_env.scenario import Scenario, generate_scenario
 from glocal_env.state import MissionResult, MissionState, Round, RoundOutcome
@@ -125,7 +127,9 @@ class Mission:
         self._failure: dict | None = None  # the failure under repair
         self._queue: list[int] = []
         self._arrival: tuple[float, Plan] | None = None
+        self._flight: background.PlanInFlight | None = None  # the background plan in flight
         self.planner_calls = self.local_repairs = self.failures_not_injected = 0
+        self.plans_requested = self.plans_adopted = self.plans_rejected = self.plans_discarded = 0
         self.rounds = self.rounds_failed = 0
         self._schedule_failure()
         self._run()
@@ -154,9 +158,15 @@ class Mission:
                 self._t_rp = t
                 self._schedule_failure()
                 continue
+            if self._flight is not None and (self._t_fail is None or self._flight.arrival_s <= self._t_fail):
+                self._background_arrival()
+                continue
             if self._t_fail is not None:
                 t_f = self._t_fail
                 dynamics.advance(st, self.static, min(t_f, max(st.time_s, st.makespan_estimate_s)))
+                if not st.executing().any() and self._flight is not None:  # idle until the plan comes
+                    self._background_arrival()
+                    continue
                 if not st.executing().any():
                     self.failures_not_injected += cfg.n_failures - self._fail_next
                     self._t_fail = None
@@ -191,6 +201,11 @@ class Mission:
             self._t_fail = retry
             return False
         victim = int(cand[min(int(self._fail_u[i, 1] * cand.size), cand.size - 1)])
+        if self._flight is not None:  # planned for a team that no longer exists
+            self.plans_discarded += 1
+            st.events.append((t_f, "background_discard", {"failure": self._flight.failure_index}))
+            st.background_plan_until_s = math.nan
+            self._flight = None
         route = dynamics.fail_robot(st, victim)
         lost = [j for j, a, t in st.completions if a == victim and t > horizon and unfinished[j]]
         tasks = list(dict.fromkeys(lost + [int(j) for j in route if unfinished[j]]))
@@ -204,11 +219,18 @@ class Mission:
         return True
 
     def _next_round(self) -> None:
-        if not self._queue:  # every task found a taker
-            self.local_repairs += 1
-            self._t_rp = self._failure["time_s"] + self.config.settle_ticks * self.config.tick_s
+        if not self._queue:  # every task found a taker (background: or was pooled)
+            pooled = self._failure.get("pooled", False)
+            if pooled:
+                self.planner_calls += 1
+            else:
+                self.local_repairs += 1
+            if self.config.replan == "background":
+                self._request_background_plan(pooled)
+            if not pooled:  # else, as when blocking, the next failure is drawn from the plan's arrival
+                self._t_rp = self._failure["time_s"] + self.config.settle_ticks * self.config.tick_s
+                self._schedule_failure()
             self._failure = None
-            self._schedule_failure()
             self._run()
             return
         st, f = self.state, self._failure
@@ -263,11 +285,47 @@ class Mission:
             self._queue.pop(0)
             st.orphaned = tuple(self._queue)
             self._next_round()
+        elif self.config.replan == "background":  # the task waits for the coming plan; the rounds go on
+            self.rounds_failed += 1
+            self._failure["pooled"] = True
+            st.pool = (*st.pool, r.task)
+            st.events.append((r.time_s, "pool", {"task": r.task, "failure": r.failure_index}))
+            self._queue.pop(0)
+            st.orphaned = tuple(self._queue)
+            self._next_round()
         else:
             self.rounds_failed += 1
             self._request_plan()
             self._run()
         return outcome
+
+    def _request_background_plan(self, pooled: bool) -> None:
+        st, cfg, f = self.state, self.config, self._failure
+        arrival = f["time_s"] + cfg.tick_s * math.ceil(cfg.planner_latency_s / cfg.tick_s - 1e-9)
+        self._flight = background.PlanInFlight(f["time_s"], arrival, int(self._replan_rng.integers(2**63)), f["index"],
+                                               pooled)
+        self.plans_requested += 1
+        st.background_plan_until_s = arrival
+        st.events.append((f["time_s"], "background_request", {"failure": f["index"], "arrival_s": arrival}))
+
+    def _background_arrival(self) -> None:
+        flight, self._flight, st = self._flight, None, self.state
+        if not st.pool:  # the team may be done before the plan comes: then it is moot
+            dynamics.advance(st, self.static, min(flight.arrival_s, max(st.time_s, st.makespan_estimate_s)))
+            if not st.executing().any():
+                self.plans_rejected += 1
+                st.background_plan_until_s = math.nan
+                st.events.append((st.time_s, "background_plan", {"failure": flight.failure_index, "adopted": False,
+                                                                 "tasks": 0}))
+                return
+        dynamics.advance(st, self.static, flight.arrival_s)
+        if background.arrive(self.state, self.static, flight, self.config.planner, self.config.insertion):
+            self.plans_adopted += 1
+        else:
+            self.plans_rejected += 1
+        if flight.pooled:
+            self._t_rp = flight.arrival_s
+            self._schedule_failure()
 
     def _request_plan(self) -> None:
         st, cfg, f = self.state, self.config, self._failure
@@ -309,4 +367,6 @@ class Mission:
             planner_calls=self.planner_calls, local_repairs=self.local_repairs,
             repeated_tasks=len(st.completions) - distinct, failures_injected=len(st.failures),
             failures_not_injected=self.failures_not_injected, tasks_completed=distinct,
-            rounds=self.rounds, rounds_failed=self.rounds_failed)
+            rounds=self.rounds, rounds_failed=self.rounds_failed, plans_requested=self.plans_requested,
+            plans_adopted=self.plans_adopted, plans_rejected=self.plans_rejected,
+            plans_discarded=self.plans_discarded)

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from glocal_env.config import INSERTIONS, REPLY_MODELS, MissionConfig
+from glocal_env.config import INSERTIONS, REPLAN_MODES, REPLY_MODELS, MissionConfig
 from glocal_env.state import MissionResult
 from policies import POLICY_NAMES, make_policy, run_episode
 
@@ -46,6 +46,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--reply-model", choices=REPLY_MODELS, default=None,
                    help="delayed: the initiator reads the replies in by its first check (the paper's, default); "
                         "all: every reply")
+    p.add_argument("--replan", choices=REPLAN_MODES, default=None,
+                   help="blocking: the team idles while the planner runs (the paper's, default); "
+                        "background: it repairs locally and keeps working, the plan is adopted if shorter")
     p.add_argument("--render", type=Path, default=None, metavar="FILE",
                    help="write the mission as FILE.png (final frame) or FILE.gif (a frame per decision)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
@@ -61,7 +64,7 @@ def _env_config(args: argparse.Namespace) -> dict[str, Any]:
     else:
         config.update(n_tasks=args.tasks, n_agents=args.agents, n_capabilities=args.capabilities)
     optional = {"planner": args.planner, "planner_latency_s": args.planner_latency,
-                "insertion": args.insertion, "reply_model": args.reply_model}
+                "insertion": args.insertion, "reply_model": args.reply_model, "replan": args.replan}
     config.update({k: v for k, v in optional.items() if v is not None})
     return config
 
@@ -71,7 +74,9 @@ def _summary(args: argparse.Namespace, result: MissionResult) -> str:
     lines = [
         f"approach {args.approach}, seed {args.seed}: makespan {r.makespan_s:.1f} s "
         f"(initial plan {r.initial_makespan_s:.1f} s)",
-        f"failures {r.failures_injected}: local repairs {r.local_repairs}, planner calls {r.planner_calls}",
+        f"failures {r.failures_injected}: local repairs {r.local_repairs}, planner calls {r.planner_calls}"
+        + (f"; background plans {r.plans_requested}: adopted {r.plans_adopted}, rejected {r.plans_rejected}, "
+           f"discarded {r.plans_discarded}" if r.plans_requested else ""),
         f"tasks completed {r.tasks_completed}, repeated {r.repeated_tasks}, "
         f"negotiation rounds {r.rounds} ({r.rounds_failed} failed)",
     ]

@@ -43,8 +43,11 @@ class MissionState:
         failures: (robot, time_s) per injected failure.
         orphaned: tasks of a failed robot not yet re-allocated.
         waiting_for_plan_until_s: arrival time of a requested plan [s], NaN if none.
+        pool: tasks no robot took, waiting for the background plan (``replan="background"``).
+        background_plan_until_s: arrival time of the background plan in flight [s], NaN if none.
         events: log of (time_s, kind, details) in time order; kinds "plan", "complete",
-            "failure", "round", "insert", "replan_request", "skip_failure", "end".
+            "failure", "round", "insert", "replan_request", "skip_failure", "end", and in background
+            mode "pool", "background_request", "background_plan", "background_discard".
     """
 
     time_s: float
@@ -63,6 +66,8 @@ class MissionState:
     failures: list[tuple[int, float]] = field(default_factory=list)
     orphaned: tuple[int, ...] = ()
     waiting_for_plan_until_s: float = float("nan")
+    pool: tuple[int, ...] = ()
+    background_plan_until_s: float = float("nan")
     events: list[tuple[float, str, dict[str, Any]]] = field(default_factory=list)
 
     @property
@@ -144,13 +149,18 @@ class MissionResult:
     Attributes:
         makespan_s: time the last live robot finished [s].
         initial_makespan_s: the initial plan's makespan [s].
-        planner_calls: re-plans requested after failures.
+        planner_calls: failures the team left (some of) to the planner: blocking mode, re-plans
+            requested; background mode, failures with a task pooled (:mod:`glocal_env.background`).
         local_repairs: failures fully repaired by negotiation.
         repeated_tasks: executions of tasks already completed.
         failures_injected: failures injected (= planner_calls + local_repairs).
         failures_not_injected: drawn failures no robot qualified for before the end.
         tasks_completed: distinct tasks completed (n at the end).
         rounds: negotiation rounds held; rounds_failed: of which failed.
+        plans_requested, plans_adopted, plans_rejected, plans_discarded: background plans
+            asked for, and how each ended (adopted: shorter; rejected: not shorter;
+            discarded: a failure came first); requested == the other three summed. 0 in
+            blocking mode.
     """
 
     makespan_s: float
@@ -163,6 +173,10 @@ class MissionResult:
     tasks_completed: int
     rounds: int
     rounds_failed: int
+    plans_requested: int = 0
+    plans_adopted: int = 0
+    plans_rejected: int = 0
+    plans_discarded: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -1,0 +1,141 @@
+"""Background re-planning (``MissionConfig.replan = "background"``): repair at once, plan meanwhile.
+
+In the paper's protocol (``"blocking"``) a negotiation round without a taker stops the
+team: every robot drops its route and idles until the planner's plan arrives. In
+background mode the team never stops:
+
+1. **Repair at once.** The failed robot's tasks are negotiated as usual, every one of
+   them; a round without a taker puts its task in the *pool* (``MissionState.pool``),
+   tasks nobody executes until a plan arrives, and the rounds go on. The robots keep
+   executing their (repaired) routes.
+2. **Plan meanwhile.** Every failure, once negotiated, requests one plan
+   (:func:`request`). It arrives after the re-plan latency and is computed for the
+   state *at its arrival*: robots where their current routes have taken them by then,
+   tasks completed by then removed, a robot executing a task at arrival keeps it (its
+   remaining service time is its ready offset, no progress is lost). It covers the
+   tasks of the robots' remaining routes and the pool. With a ``fixed`` latency that
+   state is exactly the one predicted at the request, since nothing but completions
+   happens until the arrival unless a robot fails (then the plan is discarded, see 4),
+   so the plan is computed when it arrives (a discarded plan costs no CPU); its seed is
+   drawn at the request, so results do not depend on this.
+3. **Adopt only if shorter** (:func:`arrive`). On arrival the pool's tasks are first
+   inserted by the min-max auction (each, in pool order, into the route of the capable
+   live robot that finishes earliest with it, by the config's insertion rule): that is
+   the *current plan*. The planner is warm-started from it (every planner accepts a
+   warm start; ``greedy``, ``ga`` and ``memetic`` never return anything worse) and its
+   plan replaces the current one only if its makespan estimate is strictly lower. So
+   with an empty pool a mission is never longer than its local repair alone would make
+   it (same failures), and the pool never waits longer than one latency.
+4. **A failure while a plan is in flight** discards that plan (``plans_discarded``): it
+   was computed for a team that no longer exists. The new failure is negotiated from
+   the current state, the pool carries over, and its own request replaces the old one.
+
+The next failure (eq. 5) is drawn as in blocking mode: after a failure whose every task
+found a taker, from t_rp = t_f + ``settle_ticks`` (so it may come while that failure's
+plan is in flight, which step 4 then discards); after a failure that pooled tasks, from
+t_rp = the plan's arrival, m_D being the remaining duration of the plan then in force
+(so a pool always gets its plan).
+
+Counters (:class:`~glocal_env.state.MissionResult`), background mode:
+``local_repairs`` failures whose every task found a taker, ``planner_calls`` failures
+with at least one task left to the planner (pooled), so ``local_repairs +
+planner_calls == failures`` in both modes; ``plans_requested`` (one per failure) ==
+``plans_adopted + plans_rejected + plans_discarded`` at the end. In blocking mode the
+``plans_*`` counters stay 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from glocal_env import dynamics
+from glocal_env.state import MissionState
+from planners import Plan, PlannerConfig, PlanningState, plan
+
+
+@dataclass(frozen=True)
+class PlanInFlight:
+    """A requested background plan: when it was asked for, when it arrives, its planner seed, and
+    whether its failure pooled tasks (then the next failure is drawn from its arrival)."""
+
+    requested_s: float
+    arrival_s: float
+    seed: int
+    failure_index: int
+    pooled: bool
+
+
+def planning_state(state: MissionState, static: dynamics.Static) -> tuple[PlanningState, tuple[np.ndarray, ...]]:
+    """The re-planning problem of ``state`` now, and the current routes as a plan for it.
+
+    Tasks: every task in a live robot's remaining route except the one it is executing,
+    plus the pool. A robot executing a task plans from that task's location, ready when it
+    is done. Returns (state, current routes without the executed tasks; pool tasks are
+    not in them, so they are a plan only when the pool is empty).
+    """
+    m = state.n_agents
+    ready = np.where(state.agent_in_service, state.agent_service_left_s, 0.0)
+    routes = tuple(state.route(a)[1:] if state.agent_in_service[a] else state.route(a) for a in range(m))
+    tasks = np.array([j for r in routes for j in r.tolist()] + list(state.pool), np.int64)
+    ps = PlanningState(static.scenario, tasks, state.agent_position_m.copy(), ready, state.agent_alive.copy())
+    return ps, routes
+
+
+def insert_pool(state: MissionState, static: dynamics.Static, insertion: str) -> None:
+    """Give each pool task, in order, to the capable live robot finishing earliest with it (min-max auction)."""
+    for task in state.pool:
+        views = dynamics.bid_views(state, static, task, insertion)
+        eligible = static.capable[:, task] & state.agent_alive
+        finish = np.where(eligible, views.finish_after_rel_s, np.inf)
+        dynamics.insert_task(state, views, int(np.argmin(finish)))
+    state.pool = ()
+
+
+def set_routes_keeping_service(state: MissionState, routes: tuple[np.ndarray, ...], now_s: float,
+                               finish_rel_s: np.ndarray) -> None:
+    """Give every live robot ``routes[a]`` after the task it is executing (kept), with planned finishes.
+
+    A robot left without any task keeps its previous finish time (it stopped earlier).
+    """
+    for a, r in enumerate(routes):
+        if not state.agent_alive[a]:
+            continue
+        head = 1 if state.agent_in_service[a] else 0
+        state.route_table[a, head: head + len(r)] = r
+        state.route_len[a] = head + len(r)
+        if state.route_len[a]:
+            state.agent_finish_s[a] = now_s + float(finish_rel_s[a])
+
+
+def adopted_estimate_s(state: MissionState, candidate: Plan, now_s: float) -> float:
+    """The mission's makespan estimate if ``candidate`` (a plan for :func:`planning_state` now) were adopted [s]."""
+    busy = state.agent_in_service | np.array([len(r) > 0 for r in candidate.routes])
+    finish = np.where(busy, now_s + candidate.finish_times_s, state.agent_finish_s)
+    return float(finish[state.agent_alive].max())
+
+
+def arrive(state: MissionState, static: dynamics.Static, flight: PlanInFlight, planner: PlannerConfig,
+           insertion: str) -> bool:
+    """The plan of ``flight`` arrives (``state`` is at its arrival): adopt it if shorter; True if adopted.
+
+    Steps 3 of the module docstring; logs a ``"background_plan"`` event with both estimates.
+    """
+    now = state.time_s
+    insert_pool(state, static, insertion)
+    current_s = state.makespan_estimate_s
+    ps, routes = planning_state(state, static)
+    adopted, plan_s = False, current_s
+    if ps.n_pending:
+        new = plan(ps, planner, seed=flight.seed, warm_start=routes)
+        plan_s = adopted_estimate_s(state, new, now)
+        if plan_s < current_s - 1e-9 * max(1.0, abs(current_s)):  # strictly shorter, not by rounding
+            set_routes_keeping_service(state, new.routes, now, new.finish_times_s)
+            adopted = True
+    state.background_plan_until_s = math.nan
+    state.events.append((now, "background_plan", {"failure": flight.failure_index, "adopted": adopted,
+                                                  "current_s": current_s, "plan_s": plan_s,
+                                                  "tasks": int(ps.n_pending)}))
+    return adopted
