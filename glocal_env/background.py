@@ -117,6 +117,11 @@ def adopted_estimate_s(state: MissionState, candidate: Plan, now_s: float) -> fl
     return float(finish[state.agent_alive].max())
 
 
+def shorter(plan_s: float, current_s: float) -> bool:
+    """The adoption rule: ``plan_s`` is strictly below ``current_s``, by more than float rounding (1e-9 relative)."""
+    return plan_s < current_s - 1e-9 * max(1.0, abs(current_s))
+
+
 def arrive(state: MissionState, static: dynamics.Static, flight: PlanInFlight, planner: PlannerConfig,
            insertion: str) -> bool:
     """The plan of ``flight`` arrives (``state`` is at its arrival): adopt it if shorter; True if adopted.
@@ -131,7 +136,7 @@ def arrive(state: MissionState, static: dynamics.Static, flight: PlanInFlight, p
     if ps.n_pending:
         new = plan(ps, planner, seed=flight.seed, warm_start=routes)
         plan_s = adopted_estimate_s(state, new, now)
-        if plan_s < current_s - 1e-9 * max(1.0, abs(current_s)):  # strictly shorter, not by rounding
+        if shorter(plan_s, current_s):
             set_routes_keeping_service(state, new.routes, now, new.finish_times_s)
             adopted = True
     state.background_plan_until_s = math.nan

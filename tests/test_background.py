@@ -45,9 +45,9 @@ def test_background_invariants(seed, n, m, k, f, policy, latency, delay, model, 
         assert not (state.agent_failed_s[a] < t)
     assert state.task_done.all() and res.tasks_completed == n and state.pool == ()
     # counters (glocal_env.background docstring)
-    assert res.local_repairs + res.planner_calls == res.failures == len(state.failures)
-    assert res.failures + res.failures_not_injected == f
-    assert res.plans_requested == res.failures
+    assert res.local_repairs + res.planner_calls == res.failures_injected == len(state.failures)
+    assert res.failures_injected + res.failures_not_injected == f
+    assert res.plans_requested == res.failures_injected
     assert res.plans_requested == res.plans_adopted + res.plans_rejected + res.plans_discarded
     assert res.planner_calls == len({d["failure"] for _, d in events(mission, "pool")})
     if policy == "decline":
@@ -57,7 +57,7 @@ def test_background_invariants(seed, n, m, k, f, policy, latency, delay, model, 
     # a plan is adopted only when it is strictly shorter
     for _, d in events(mission, "background_plan"):
         if d["tasks"]:
-            assert d["adopted"] == (d["plan_s"] < d["current_s"])
+            assert d["adopted"] == background.shorter(d["plan_s"], d["current_s"])
 
 
 def test_pooled_tasks_wait_for_the_plan_while_the_team_keeps_working():
