@@ -16,7 +16,8 @@ from policies import make_policy, run_episode
 
 SMALL = ["--tasks", "20", "--agents", "4", "--failures", "2", "--planner", "greedy", "--seed", "5"]
 KEYS = {"makespan_s", "initial_makespan_s", "planner_calls", "local_repairs", "repeated_tasks", "failures_injected",
-        "failures_not_injected", "tasks_completed", "rounds", "rounds_failed"}
+        "failures_not_injected", "tasks_completed", "rounds", "rounds_failed", "plans_requested", "plans_adopted",
+        "plans_rejected", "plans_discarded"}
 
 
 def simulate_json(capsys, *extra: str) -> dict:
