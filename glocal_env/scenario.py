@@ -14,9 +14,19 @@ Route ends (:attr:`Scenario.route_end`):
 - ``"nearest_depot"``: a robot ends at the destination depot nearest its last task
   (the ECTSP files' destination depots, ``--to-depots``).
 
-Precedence (``task_precedence``: id of a task that must follow, ``-1`` none) is kept
-when a file has it, but the relaxed problem of the paper ignores it, and so does
-every planner and the simulator.
+The full ECTSP of the planner's authors adds two things, both explicit fields:
+
+- ``precedence``: (K, 2) pairs ``(i, j)``: the *same* robot does task ``i`` and task
+  ``j``, ``i`` before ``j`` (not necessarily adjacent). Pairs link tasks into groups
+  (connected components, e.g. chains ``i -> j -> k``); a group is always done by one
+  robot, which must hold every capability its tasks need. Construction rejects cycles,
+  groups no robot can do alone, unknown ids, self-pairs and duplicates, naming the tasks.
+- ``objective_weights``: ``(w_max, w_sum)``, the plan cost ``J = w_max * max_a C_a +
+  w_sum * sum_a C_a`` over robots' finish times ``C_a``. :data:`MAKESPAN_OBJECTIVE`
+  ``(1, 0)`` (min-max, the paper's and the mission's default) or :data:`ECTSP_OBJECTIVE`
+  ``(1, 0.1)`` (the authors' ``f_m + 0.1 f_s``); :data:`OBJECTIVES` names them.
+
+The relaxed problem of the GLocal paper has no precedence and the min-max objective.
 """
 
 from __future__ import annotations
@@ -27,6 +37,9 @@ from typing import Any
 import numpy as np
 
 ROUTE_ENDS = ("open", "start", "nearest_depot")
+MAKESPAN_OBJECTIVE = (1.0, 0.0)
+ECTSP_OBJECTIVE = (1.0, 0.1)
+OBJECTIVES = {"makespan": MAKESPAN_OBJECTIVE, "ectsp": ECTSP_OBJECTIVE}
 
 
 def _raw(name: str, value: Any) -> np.ndarray:
@@ -63,6 +76,102 @@ def _int_array(name: str, value: Any) -> np.ndarray:
     return _array(name, raw, np.int64, 1)
 
 
+def _int_array_2d(name: str, raw: np.ndarray) -> np.ndarray:
+    if raw.dtype.kind == "f" and raw.size and not (np.isfinite(raw).all() and (raw == np.round(raw)).all()):
+        raise ValueError(f"{name}: expected integers")
+    if raw.dtype.kind not in "iubf" and raw.size:
+        raise TypeError(f"{name}: expected integers, got dtype {raw.dtype}")
+    arr = _array(name, raw, np.int64, 2)
+    if arr.shape[1] != 2:
+        raise ValueError(f"{name}: expected shape (K, 2) of (before, after) task pairs, got {arr.shape}")
+    return arr
+
+
+def _groups(pairs: np.ndarray, n: int) -> list[list[int]]:
+    if not pairs.shape[0]:
+        return []
+    root = list(range(n))
+
+    def find(x: int) -> int:
+        while root[x] != x:
+            root[x] = root[root[x]]
+            x = root[x]
+        return x
+
+    succ: dict[int, list[int]] = {}
+    indeg: dict[int, int] = {}
+    for i, j in pairs.tolist():
+        root[find(i)] = find(j)
+        succ.setdefault(i, []).append(j)
+        indeg[j] = indeg.get(j, 0) + 1
+        indeg.setdefault(i, 0)
+    members: dict[int, list[int]] = {}
+    for t in sorted(indeg):
+        members.setdefault(find(t), []).append(t)
+    out = []
+    for group in members.values():
+        left = {t: indeg[t] for t in group}
+        order: list[int] = []
+        ready = sorted(t for t in group if left[t] == 0)
+        while ready:
+            t = ready.pop(0)
+            order.append(t)
+            for u in succ.get(t, []):
+                left[u] -= 1
+                if left[u] == 0:
+                    ready.append(u)
+                    ready.sort()
+        if len(order) < len(group):  # a cycle: the caller names it
+            order += sorted(set(group) - set(order))
+        out.append(order)
+    return sorted(out, key=lambda g: g[0])
+
+
+def _check_precedence(pairs: np.ndarray, n: int, caps: np.ndarray, req: np.ndarray) -> None:
+    """Ids in range, no self-pair or duplicate, no cycle, and some robot can do each group alone."""
+    seen: dict[tuple[int, int], int] = {}
+    for k, (i, j) in enumerate(pairs.tolist()):
+        for t in (i, j):
+            if not 0 <= t < n:
+                raise ValueError(f"precedence[{k}]: ({i}, {j}): {t} is not a task id (0..{n - 1})")
+        if i == j:
+            raise ValueError(f"precedence[{k}]: ({i}, {j}): a task cannot precede itself")
+        if (i, j) in seen:
+            raise ValueError(f"precedence[{k}]: ({i}, {j}): duplicate of precedence[{seen[(i, j)]}]")
+        seen[(i, j)] = k
+    if not seen:
+        return
+    succ: dict[int, list[int]] = {}
+    for i, j in pairs.tolist():
+        succ.setdefault(i, []).append(j)
+    state: dict[int, int] = {}  # 1: on the DFS stack, 2: done
+    for start in sorted(succ):
+        if state.get(start):
+            continue
+        stack = [(start, iter(succ.get(start, [])))]
+        path = [start]
+        state[start] = 1
+        while stack:
+            t, it = stack[-1]
+            nxt = next(it, None)
+            if nxt is None:
+                state[t] = 2
+                stack.pop()
+                path.pop()
+            elif state.get(nxt) == 1:
+                cycle = path[path.index(nxt):] + [nxt]
+                raise ValueError(f"precedence: cycle {' -> '.join(map(str, cycle))}")
+            elif not state.get(nxt):
+                state[nxt] = 1
+                stack.append((nxt, iter(succ.get(nxt, []))))
+                path.append(nxt)
+    for group in _groups(pairs, n):
+        need = np.unique(req[group])
+        if not caps[:, need].all(axis=1).any():
+            raise ValueError(f"precedence: tasks {', '.join(map(str, group))} must be done by one robot, but no robot "
+                             f"holds all of their capabilities {', '.join(map(str, need.tolist()))}")
+
+
 @dataclass(frozen=True, eq=False)
 class Scenario:
     """One mission: ``m`` robots, ``n`` tasks, ``k`` capabilities.
@@ -76,7 +185,8 @@ class Scenario:
         task_required_capability: (n,) int64, the one capability each task needs.
         route_end: ``"open"``, ``"start"`` or ``"nearest_depot"`` (see module docstring).
         depot_position_m: (d, 2) float64 destination depots [m]; needed for ``"nearest_depot"``.
-        task_precedence: (n,) int64 or None, kept from files, ignored by the relaxed problem.
+        precedence: (K, 2) int64 pairs ``(i, j)``: one robot does ``i`` then, later, ``j``.
+        objective_weights: ``(w_max, w_sum)`` of the plan cost (module docstring).
         capability_labels: original label of each capability (e.g. ECTSP colours).
         name: free text.
     """
@@ -89,7 +199,8 @@ class Scenario:
     task_required_capability: np.ndarray
     route_end: str = "open"
     depot_position_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    task_precedence: np.ndarray | None = None
+    precedence: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    objective_weights: tuple[float, float] = MAKESPAN_OBJECTIVE
     capability_labels: tuple[str, ...] | None = None
     name: str = ""
 
@@ -148,14 +259,21 @@ class Scenario:
             raise ValueError(f"depot_position_m: expected shape (d, 2), got {depots.shape}")
         if self.route_end == "nearest_depot" and depots.shape[0] == 0:
             raise ValueError("depot_position_m: route_end='nearest_depot' needs at least one depot")
-        prec = None
-        if self.task_precedence is not None:
-            prec = _int_array("task_precedence", self.task_precedence)
-            if prec.shape != (n,):
-                raise ValueError(f"task_precedence: expected shape ({n},), got {prec.shape}")
-            bad = np.flatnonzero((prec < -1) | (prec >= n))
-            if len(bad):
-                raise ValueError(f"task_precedence[{int(bad[0])}]: {prec[bad[0]]} is not a task id or -1")
+        prec = _raw("precedence", self.precedence)
+        prec = _int_array_2d("precedence", prec.reshape(-1, 2) if prec.size == 0 else prec)
+        _check_precedence(prec, n, caps, req)
+        weights = self.objective_weights
+        if isinstance(weights, str):
+            if weights not in OBJECTIVES:
+                raise ValueError(f"objective_weights: unknown objective {weights!r}; choose one of {', '.join(OBJECTIVES)}"
+                                 " or give (w_max, w_sum)")
+            weights = OBJECTIVES[weights]
+        try:
+            weights = tuple(float(w) for w in weights)
+        except (TypeError, ValueError):
+            raise TypeError(f"objective_weights: expected (w_max, w_sum) numbers, got {self.objective_weights!r}") from None
+        if len(weights) != 2 or not all(np.isfinite(weights)) or min(weights) < 0 or max(weights) <= 0:
+            raise ValueError(f"objective_weights: expected (w_max, w_sum) finite, >= 0, not both 0, got {weights!r}")
         labels = self.capability_labels
         if labels is not None:
             labels = tuple(str(x) for x in labels)
@@ -170,7 +288,8 @@ class Scenario:
         put("task_duration_s", dur)
         put("task_required_capability", req)
         put("depot_position_m", depots)
-        put("task_precedence", prec)
+        put("precedence", prec)
+        put("objective_weights", weights)
         put("capability_labels", labels)
 
     @property
@@ -185,6 +304,15 @@ class Scenario:
     def n_capabilities(self) -> int:
         return int(self.agent_capabilities.shape[1])
 
+    @property
+    def has_precedence(self) -> bool:
+        return bool(self.precedence.shape[0])
+
+    def precedence_groups(self) -> list[list[int]]:
+        """Tasks linked by precedence pairs (connected components of >= 2 tasks), each in a topological
+        order (ready tasks by smallest id first); groups sorted by their first task."""
+        return _groups(self.precedence, self.n_tasks)
+
     def capable(self) -> np.ndarray:
         """(m, n) bool: ``[a, j]`` is True when robot ``a`` can execute task ``j``."""
         return self.agent_capabilities[:, self.task_required_capability]
@@ -192,6 +320,10 @@ class Scenario:
     def with_route_end(self, route_end: str) -> Scenario:
         """A copy with another route end (``"open"``, ``"start"``, ``"nearest_depot"``)."""
         return Scenario(**{**self.to_arrays(), "route_end": route_end})
+
+    def with_(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed (validated again)."""
+        return Scenario(**{**self.to_arrays(), **changes})
 
     def to_arrays(self) -> dict[str, Any]:
         """All fields as a plain dict (arrays are the read-only originals)."""
@@ -224,6 +356,8 @@ def generate_scenario(
     speed_mps: float = 10.0,
     min_holders: int = 2,
     route_end: str = "open",
+    precedence_pairs: int | float = 0,
+    objective_weights: tuple[float, float] | str = MAKESPAN_OBJECTIVE,
 ) -> Scenario:
     """A random instance shaped like the authors' published ECTSP benchmarks.
 
@@ -233,6 +367,13 @@ def generate_scenario(
     robots move at ``speed_mps``. Every capability is held by at least
     ``min(min_holders, n_agents)`` robots, so that later failures can stay feasible;
     tasks require capabilities uniformly at random.
+
+    Precedence (``precedence_pairs``: a count ``K``, or a fraction ``f`` in (0, 1) of the
+    tasks, ``round(f * n_tasks)`` pairs) is drawn as in the authors' files: disjoint chains
+    (each task has at most one successor and one predecessor); a pair joins the tail of one
+    chain to the head of another, chosen uniformly, when some robot holds every capability
+    of the joined chain. These draws come after all others, so ``precedence_pairs=0`` gives
+    exactly the scenario of earlier versions.
 
     Args:
         seed: an int or a ``numpy.random.Generator``; all draws go through it.
@@ -263,6 +404,16 @@ def generate_scenario(
         raise ValueError(f"area_m: must be > 0, got {area_m}")
     if not 0 <= duration_range_s[0] <= duration_range_s[1]:
         raise ValueError(f"duration_range_s: expected 0 <= low <= high, got {duration_range_s}")
+    if isinstance(precedence_pairs, bool) or not isinstance(precedence_pairs, (int, float, np.integer, np.floating)):
+        raise TypeError(f"precedence_pairs: expected an int count or a float fraction, got {precedence_pairs!r}")
+    if isinstance(precedence_pairs, (float, np.floating)):
+        if not 0.0 <= precedence_pairs < 1.0:
+            raise ValueError(f"precedence_pairs: a fraction must be in [0, 1), got {precedence_pairs}")
+        n_pairs = int(round(float(precedence_pairs) * n_tasks))
+    else:
+        n_pairs = int(precedence_pairs)
+    if not 0 <= n_pairs <= max(n_tasks - 1, 0):
+        raise ValueError(f"precedence_pairs: expected 0..{max(n_tasks - 1, 0)} pairs for {n_tasks} tasks, got {n_pairs}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
     # Holders first: each capability (random order) goes to `holders` distinct robots among the
@@ -278,13 +429,51 @@ def generate_scenario(
         if extra > 0:
             caps[a, rng.choice(np.flatnonzero(~caps[a]), size=extra, replace=False)] = True
 
+    start = rng.uniform(0.0, area_m, size=(n_agents, 2))
+    position = rng.uniform(0.0, area_m, size=(n_tasks, 2))
+    duration = rng.integers(duration_range_s[0], duration_range_s[1] + 1, size=n_tasks).astype(np.float64)
+    required = rng.integers(0, n_capabilities, size=n_tasks)
+    pairs = _draw_chains(rng, n_pairs, caps, required) if n_pairs else np.zeros((0, 2), np.int64)
     return Scenario(
-        agent_start_m=rng.uniform(0.0, area_m, size=(n_agents, 2)),
+        agent_start_m=start,
         agent_capabilities=caps,
         agent_speed_mps=np.full(n_agents, float(speed_mps)),
-        task_position_m=rng.uniform(0.0, area_m, size=(n_tasks, 2)),
-        task_duration_s=rng.integers(duration_range_s[0], duration_range_s[1] + 1, size=n_tasks).astype(np.float64),
-        task_required_capability=rng.integers(0, n_capabilities, size=n_tasks),
+        task_position_m=position,
+        task_duration_s=duration,
+        task_required_capability=required,
         route_end=route_end,
-        name=f"generated-n{n_tasks}-m{n_agents}-k{n_capabilities}",
+        precedence=pairs,
+        objective_weights=objective_weights,
+        name=f"generated-n{n_tasks}-m{n_agents}-k{n_capabilities}" + (f"-p{n_pairs}" if n_pairs else ""),
     )
+
+
+def _draw_chains(rng: np.random.Generator, n_pairs: int, caps: np.ndarray, required: np.ndarray) -> np.ndarray:
+    """``n_pairs`` (before, after) pairs forming disjoint chains that some robot can each do alone."""
+    n = required.shape[0]
+    head = np.arange(n)  # head[t]: first task of t's chain (kept for heads and tails)
+    tail = np.arange(n)  # tail[h]: last task of the chain whose head is h
+    colours = [{int(required[t])} for t in range(n)]  # per chain head
+    has_succ = np.zeros(n, bool)
+    has_pred = np.zeros(n, bool)
+    pairs = []
+    for _ in range(50 * n_pairs + 100):
+        if len(pairs) == n_pairs:
+            break
+        i = int(rng.choice(np.flatnonzero(~has_succ)))
+        j = int(rng.choice(np.flatnonzero(~has_pred)))
+        hi = head[i]
+        if head[j] == hi:
+            continue
+        need = sorted(colours[hi] | colours[j])
+        if not caps[:, need].all(axis=1).any():
+            continue
+        pairs.append((i, j))
+        has_succ[i] = has_pred[j] = True
+        end = tail[j]
+        tail[hi] = end
+        head[end] = hi
+        colours[hi] = set(need)
+    if len(pairs) < n_pairs:
+        raise ValueError(f"precedence_pairs: could only draw {len(pairs)} of {n_pairs} chain pairs some robot can do")
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)

@@ -3,8 +3,8 @@
 Every reader turns a bad file into ONE ``ValueError`` that names the file and the
 field (or line) at fault; a missing file raises ``FileNotFoundError``.
 
-glocal JSON (``save_scenario`` / ``load_scenario``), schema version 1: one object
-with ``"format": "glocal-scenario"``, ``"version": 1`` and the :class:`Scenario`
+glocal JSON (``save_scenario`` / ``load_scenario``), schema version 2: one object
+with ``"format": "glocal-scenario"``, ``"version": 2`` and the :class:`Scenario`
 fields under their attribute names::
 
     agent_start_m             [[x, y], ...]         m rows [m]
@@ -15,12 +15,15 @@ fields under their attribute names::
     task_required_capability  [c, ...]              n integers in 0..k-1
     route_end                 "open" | "start" | "nearest_depot"
     depot_position_m          [[x, y], ...]         d rows [m] (may be empty)
-    task_precedence           null | [j, ...]       n integers, -1 for none
+    precedence                [[i, j], ...]         K pairs: one robot does task i, later task j (may be empty)
+    objective_weights         [w_max, w_sum]        plan cost weights, e.g. [1.0, 0.0] (min-max)
     capability_labels         null | ["label", ...] k strings
     name                      "text"
 
 All fields are required (``null`` where allowed); unknown fields are rejected so
-typos do not pass silently. Floats are written with ``repr`` (shortest exact form),
+typos do not pass silently. Version 1 files (before precedence was a constraint) are
+still read: their ``task_precedence`` was ignored by definition and is dropped, and
+the objective is min-max. Floats are written with ``repr`` (shortest exact form),
 so a save/load round trip reproduces every bit.
 """
 
@@ -28,16 +31,18 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from glocal_env.scenario import Scenario
+from glocal_env.scenario import ECTSP_OBJECTIVE, Scenario
 
 FORMAT = "glocal-scenario"
-VERSION = 1
+VERSION = 2
+_V1_FIELDS = ("task_precedence",)  # version 1 only, ignored on read
 
 PathLike = str | os.PathLike[str]
 
@@ -51,7 +56,8 @@ _FIELDS: dict[str, tuple[str, bool]] = {
     "task_required_capability": ("ints", False),
     "route_end": ("str", False),
     "depot_position_m": ("points", False),
-    "task_precedence": ("ints", True),
+    "precedence": ("pairs", False),
+    "objective_weights": ("numbers", False),
     "capability_labels": ("labels", True),
     "name": ("str", False),
 }
@@ -115,8 +121,13 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
     if data.get("format") != FORMAT:
         raise ValueError(f"{source}: format: expected {FORMAT!r}, got {data.get('format')!r}")
     version = data.get("version")
-    if version != VERSION or isinstance(version, bool):
-        raise ValueError(f"{source}: version: this glocal reads version {VERSION}, got {version!r}")
+    if version not in (1, VERSION) or isinstance(version, bool):
+        raise ValueError(f"{source}: version: this glocal reads versions 1 and {VERSION}, got {version!r}")
+    if version == 1:
+        if "task_precedence" not in data:
+            raise ValueError(f"{source}: task_precedence: missing field")
+        data = {k: v for k, v in data.items() if k not in _V1_FIELDS}
+        data.update(precedence=[], objective_weights=[1.0, 0.0])
     unknown = sorted(set(data) - set(_FIELDS) - {"format", "version"})
     if unknown:
         raise ValueError(f"{source}: {unknown[0]}: unknown field")
@@ -137,6 +148,7 @@ def scenario_from_dict(data: Any, source: str = "scenario") -> Scenario:
             fields["depot_position_m"] = np.zeros((0, 2))
         if not fields["task_position_m"]:
             fields["task_position_m"] = np.zeros((0, 2))
+        fields["precedence"] = np.array(fields["precedence"], dtype=np.int64).reshape(-1, 2)
         return Scenario(**fields)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{source}: {exc}") from None
@@ -197,6 +209,16 @@ def _ints(name: str, value: Any) -> list[int]:
     return out
 
 
+def _pairs(name: str, value: Any) -> list[list[int]]:
+    rows = []
+    for i, row in enumerate(_list(name, value)):
+        row = _ints(f"{name}[{i}]", row)
+        if len(row) != 2:
+            raise ValueError(f"{name}[{i}]: expected [before, after], got {len(row)} integers")
+        rows.append(row)
+    return rows
+
+
 def _bool_rows(name: str, value: Any) -> list[list[bool]]:
     rows = []
     for i, row in enumerate(_list(name, value)):
@@ -227,7 +249,7 @@ def _str(name: str, value: Any) -> str:
     return value
 
 
-_CHECKS = {"points": _points, "bool_rows": _bool_rows, "numbers": _numbers, "ints": _ints, "labels": _labels,
+_CHECKS = {"pairs": _pairs, "points": _points, "bool_rows": _bool_rows, "numbers": _numbers, "ints": _ints, "labels": _labels,
            "str": _str}
 
 
@@ -296,7 +318,7 @@ def _label_order(labels: set[str]) -> list[str]:
         return sorted(labels)
 
 
-def read_ectsp(directory: PathLike, to_depots: bool = False) -> Scenario:
+def read_ectsp(directory: PathLike, to_depots: bool = False, full: bool = False) -> Scenario:
     """Read one of the authors' ECTSP instances (a folder with ``Cities_k.txt``, ``Salespersons_k.txt``, ``Depots_k.txt``).
 
     Columns (whitespace separated, one header line each):
@@ -310,9 +332,16 @@ def read_ectsp(directory: PathLike, to_depots: bool = False) -> Scenario:
 
     Ids must be ``0, 1, 2, ...`` in file order. Colours are mapped to capabilities
     ``0..k-1`` in sorted order of the labels that occur (numeric order when all are
-    integers), kept in ``capability_labels``. Routes are ``"open"`` (the paper's relaxed
-    problem) unless ``to_depots``, then ``"nearest_depot"``. Precedence is kept but ignored
-    by the relaxed problem.
+    integers), kept in ``capability_labels``.
+
+    ``full=False`` (default) gives the GLocal paper's relaxed problem: no precedence, the
+    min-max objective, routes ``"open"`` unless ``to_depots`` (then ``"nearest_depot"``).
+    ``full=True`` gives the authors' ECTSP exactly: every ``Precede`` entry ``j`` of city
+    ``i`` becomes the pair ``(i, j)`` of :attr:`Scenario.precedence`, routes end at the
+    nearest destination depot and the objective is
+    :data:`~glocal_env.scenario.ECTSP_OBJECTIVE` (``f_m + 0.1 f_s``). In both modes a
+    ``Precede`` id that is not a city, a precedence cycle, or a linked group of cities that
+    no salesperson can do alone is an error naming the file, lines and cities.
     """
     directory = Path(directory)
     if not directory.is_dir():
@@ -327,6 +356,12 @@ def read_ectsp(directory: PathLike, to_depots: bool = False) -> Scenario:
         if len(tok) != 6:
             raise ValueError(f"{cities_path}: line {no}: expected 6 columns (City X Y Duration Color Precede), got {len(tok)}")
     _check_ids(cities_path, cities, "City")
+    precede = [(no, i, _int(cities_path, no, "Precede", tok[5])) for i, (no, tok) in enumerate(cities)]
+    for no, i, j in precede:
+        if not (j == -1 or 0 <= j < len(cities)) or j == i:
+            what = "a city cannot precede itself" if j == i else f"{j} is not a city id (0..{len(cities) - 1}) or -1"
+            raise ValueError(f"{cities_path}: line {no}: Precede: {what}")
+    pairs = np.array([(i, j) for _, i, j in precede if j >= 0], dtype=np.int64).reshape(-1, 2)
     sales = _table(sales_path, "Salesperson")
     for no, tok in sales:
         if len(tok) < 6:
@@ -358,12 +393,23 @@ def read_ectsp(directory: PathLike, to_depots: bool = False) -> Scenario:
         "task_position_m": floats(cities_path, cities, {"X": 1, "Y": 2}),
         "task_duration_s": floats(cities_path, cities, {"Duration": 3})[:, 0],
         "task_required_capability": np.array([index[tok[4]] for _, tok in cities], dtype=np.int64),
-        "task_precedence": np.array([_int(cities_path, no, "Precede", tok[5]) for no, tok in cities], dtype=np.int64),
         "depot_position_m": floats(depots_path, depots, {"X": 1, "Y": 2}),
-        "route_end": "nearest_depot" if to_depots else "open",
+        "route_end": "nearest_depot" if to_depots or full else "open",
         "capability_labels": tuple(labels),
         "name": f"ectsp-{directory.name}",
     }
+    try:
+        checked = Scenario(**{**fields, "precedence": pairs})  # the file's constraints are checked in both modes
+    except (ValueError, TypeError) as exc:
+        msg = str(exc)
+        if msg.startswith("precedence"):
+            named = msg.split(":", 1)[1]
+            tasks = sorted({int(t) for t in re.findall(r"\d+", named.split("capabilities")[0])})
+            lines = ", ".join(str(cities[t][0]) for t in tasks if t < len(cities))
+            raise ValueError(f"{cities_path}: lines {lines}: {msg}") from None
+        raise ValueError(f"{directory}: {_locate(msg, cities_path, cities, sales_path, sales)}") from None
+    if full:
+        return checked.with_(objective_weights=ECTSP_OBJECTIVE)
     try:
         return Scenario(**fields)
     except (ValueError, TypeError) as exc:

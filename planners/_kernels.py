@@ -12,6 +12,11 @@ state) and take the arrays of :class:`planners.problem.ProblemArrays`:
 A route is an int64 array of local task indices; its finish time is
 ``ready + travel / speed + sum(durations)``; an empty route finishes at
 ``ready + empty_cost / speed``.
+
+Precedence kernels take the arrays of :class:`planners.problem.PrecedenceArrays`
+(``group_of``, ``group_start``/``group_members``, ``pred_start``/``pred_list``,
+``succ_start``/``succ_list``): a task may only sit after its predecessors and before its
+successors, all in one route.
 """
 
 from __future__ import annotations
@@ -87,3 +92,112 @@ def append_time(a, route, n_route, j, dist_tt, dist_from_start, dist_to_end, emp
     base = route_time(a, route, n_route, dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration, ready)
     last = route[n_route - 1]
     return base + (dist_tt[last, j] + dist_to_end[a, j] - dist_to_end[a, last]) / speed[a] + duration[j]
+
+
+@njit(cache=True)
+def objective(finish, alive, w_max, w_sum):
+    """``w_max * max + w_sum * sum`` of the live robots' finish times [s]."""
+    top = 0.0
+    total = 0.0
+    for a in range(finish.shape[0]):
+        if alive[a]:
+            top = max(top, finish[a])
+            total += finish[a]
+    return w_max * top + w_sum * total
+
+
+@njit(cache=True)
+def insertion_window(route, n_route, j, group_of, pred_start, pred_list, succ_start, succ_list):
+    """Positions ``lo..hi`` (inclusive) where task ``j`` may be inserted: after its predecessors and
+    before its successors that are in ``route[:n_route]``."""
+    lo = 0
+    hi = n_route
+    g = group_of[j]
+    if g < 0:
+        return lo, hi
+    for k in range(n_route):
+        t = route[k]
+        if group_of[t] != g:
+            continue
+        for q in range(pred_start[j], pred_start[j + 1]):
+            if pred_list[q] == t:
+                lo = max(lo, k + 1)
+        for q in range(succ_start[j], succ_start[j + 1]):
+            if succ_list[q] == t:
+                hi = min(hi, k)
+    return lo, hi
+
+
+@njit(cache=True)
+def best_insertion_between(a, route, n_route, j, lo, hi, dist_tt, dist_from_start, dist_to_end, empty_cost, speed,
+                           duration, ready):
+    """:func:`best_insertion` restricted to positions ``lo..hi`` (inclusive); ``(-1, inf)`` if ``lo > hi``."""
+    if lo > hi:
+        return -1, np.inf
+    if n_route == 0:
+        return 0, ready[a] + (dist_from_start[a, j] + dist_to_end[a, j]) / speed[a] + duration[j]
+    base = route_time(a, route, n_route, dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration, ready)
+    best_pos = -1
+    best_delta = np.inf
+    for pos in range(lo, hi + 1):
+        if pos == 0:
+            delta = dist_from_start[a, j] + dist_tt[j, route[0]] - dist_from_start[a, route[0]]
+        elif pos == n_route:
+            last = route[n_route - 1]
+            delta = dist_tt[last, j] + dist_to_end[a, j] - dist_to_end[a, last]
+        else:
+            p, q = route[pos - 1], route[pos]
+            delta = dist_tt[p, j] + dist_tt[j, q] - dist_tt[p, q]
+        if delta < best_delta:
+            best_delta = delta
+            best_pos = pos
+    return best_pos, base + best_delta / speed[a] + duration[j]
+
+
+@njit(cache=True)
+def insert_at(route, n_route, j, pos):
+    """Insert task ``j`` before ``route[pos]`` in place (``route`` has room); returns the new length."""
+    for i in range(n_route, pos, -1):
+        route[i] = route[i - 1]
+    route[pos] = j
+    return n_route + 1
+
+
+@njit(cache=True)
+def insert_group(a, route, n_route, g, out, dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration, ready,
+                 group_of, group_start, group_members, pred_start, pred_list, succ_start, succ_list):
+    """Copy ``route[:n_route]`` to ``out`` and insert precedence group ``g`` into it, its tasks one by one in
+    topological order, each at its cheapest position after its predecessors; returns (new length, finish time)."""
+    for i in range(n_route):
+        out[i] = route[i]
+    n = n_route
+    t = 0.0
+    for k in range(group_start[g], group_start[g + 1]):
+        j = group_members[k]
+        lo, hi = insertion_window(out, n, j, group_of, pred_start, pred_list, succ_start, succ_list)
+        pos, t = best_insertion_between(a, out, n, j, lo, hi, dist_tt, dist_from_start, dist_to_end, empty_cost,
+                                        speed, duration, ready)
+        n = insert_at(out, n, j, pos)
+    return n, t
+
+
+@njit(cache=True)
+def route_respects_precedence(route, n_route, group_of, pred_start, pred_list, where):
+    """True when every predecessor of every task in ``route[:n_route]`` sits earlier in it.
+
+    ``where`` is a (p,) scratch array; on return ``where[t]`` is t's position for the route's tasks (others: -1).
+    """
+    for k in range(n_route):
+        where[route[k]] = k
+    ok = True
+    for k in range(n_route):
+        j = route[k]
+        if group_of[j] < 0:
+            continue
+        for q in range(pred_start[j], pred_start[j + 1]):
+            w = where[pred_list[q]]
+            if w < 0 or w > k:
+                ok = False
+    for k in range(n_route):
+        where[route[k]] = -1
+    return ok

@@ -2,7 +2,7 @@
 
 Exactly one source: ``--tasks N --agents M [--capabilities K]`` (generated with
 ``generate_scenario(N, M, K, seed=--seed)``), ``--scenario FILE.json``, ``--ectsp DIR
-[--to-depots]`` or ``--tsplib FILE --agents M``. The same ``--seed`` then seeds the
+[--to-depots | --full]`` or ``--tsplib FILE --agents M``. The same ``--seed`` then seeds the
 planner, so ``glocal plan --tasks N --agents M --seed S`` gives the numbers of::
 
     plan(PlanningState.initial(generate_scenario(N, M, K, seed=S)), PlannerConfig(...), seed=S)
@@ -59,6 +59,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                      help="number of capabilities (with --tasks; default 3)")
     src.add_argument("--to-depots", action="store_true",
                      help="with --ectsp: each agent ends at the destination depot nearest its last task")
+    src.add_argument("--full", action="store_true",
+                     help="with --ectsp: the authors' full ECTSP (precedence, destination depots, J = f_m + 0.1 f_s)")
     g = p.add_argument_group("planner")
     g.add_argument("--planner", choices=PLANNER_NAMES, default="memetic", help="default: memetic")
     g.add_argument("--population", type=_positive_int, help="GA population (default: the planner's)")
@@ -79,6 +81,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         raise ValueError("--capabilities: only with --tasks")
     if args.ectsp is None and args.to_depots:
         raise ValueError("--to-depots: only with --ectsp")
+    if args.ectsp is None and args.full:
+        raise ValueError("--full: only with --ectsp")
     needs_agents = args.tasks is not None or args.tsplib is not None
     if needs_agents and args.agents is None:
         raise ValueError(f"--agents: required with {'--tasks' if args.tasks is not None else '--tsplib'}")
@@ -90,7 +94,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     if args.scenario is not None:
         return load_scenario(args.scenario)
     if args.ectsp is not None:
-        return read_ectsp(args.ectsp, to_depots=args.to_depots)
+        return read_ectsp(args.ectsp, to_depots=args.to_depots, full=args.full)
     return read_tsplib(args.tsplib, args.agents)
 
 
@@ -101,10 +105,14 @@ def summary(scenario: Scenario, result: Plan) -> str:
     """A few human-readable lines about ``result``."""
     lines = [
         f"scenario {scenario.name or '(unnamed)'}: {scenario.n_tasks} tasks, {scenario.n_agents} agents, "
-        f"{scenario.n_capabilities} capabilities, {_ROUTE_ENDS[scenario.route_end]}",
+        f"{scenario.n_capabilities} capabilities, {_ROUTE_ENDS[scenario.route_end]}"
+        + (f", {len(scenario.precedence)} precedence pairs" if scenario.has_precedence else ""),
         f"planner {result.planner}: makespan {result.makespan_s:.1f} s in {result.seconds:.3f} s "
         f"({result.generations} generations, population {result.population}, {result.evaluations} evaluations)",
     ]
+    if scenario.objective_weights != (1.0, 0.0):
+        w_max, w_sum = scenario.objective_weights
+        lines.append(f"objective J = {w_max:g} * makespan + {w_sum:g} * sum of finish times = {result.objective_s:.1f} s")
     for a, (route, finish) in enumerate(zip(result.routes, result.finish_times_s)):
         lines.append(f"  agent {a}: {len(route):3d} tasks, finish {finish:.1f} s")
     return "\n".join(lines)

@@ -5,6 +5,14 @@ time after cheapest insertion of the task into its route. Each step inserts the 
 with the largest regret (second-best minus best finish time; infinite when only one
 robot can do it, ties to the larger best finish) into its best robot, then re-scores
 only that robot's column. Deterministic, no randomness, O(p^2 m L) in numba.
+
+With precedence (:func:`regret_insertion_groups`), a group of linked tasks is one unit:
+its robot must hold every capability it needs, and it is scored and inserted as a whole
+by :func:`planners._kernels.insert_group` (its tasks in topological order, each at its
+cheapest position after its predecessors), so every plan keeps each group on one robot in
+order. States without pending precedence take the plain kernel unchanged. The score is
+the robot's finish time in both cases, also for objectives with a sum term (a constructive
+heuristic; the search planners optimise the scenario's objective).
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from planners import _kernels
-from planners.problem import Plan, PlanningState, ProblemArrays, make_plan, tiny_state
+from planners.problem import Plan, PlanningState, PrecedenceArrays, ProblemArrays, make_plan, tiny_state
 
 
 @njit(cache=True)
@@ -75,9 +83,107 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
     return flat, lengths
 
 
-def greedy_flat(arrays: ProblemArrays) -> tuple[np.ndarray, np.ndarray]:
-    """Regret-insertion routes for a planning state's arrays, as (flat local indices, lengths)."""
+@njit(cache=True)
+def _unit_score(a, u, n_groups, single, routes, lengths, buf, dist_tt, dist_from_start, dist_to_end, empty_cost,
+                speed, duration, ready, group_of, group_start, group_members, pred_start, pred_list, succ_start,
+                succ_list):
+    """(position for a single task or -1, finish time of robot ``a`` after inserting unit ``u``)."""
+    if u >= n_groups:
+        return _kernels.best_insertion(a, routes[a], lengths[a], single[u - n_groups], dist_tt, dist_from_start,
+                                       dist_to_end, empty_cost, speed, duration, ready)
+    _, t = _kernels.insert_group(a, routes[a], lengths[a], u, buf, dist_tt, dist_from_start, dist_to_end, empty_cost,
+                                 speed, duration, ready, group_of, group_start, group_members, pred_start, pred_list,
+                                 succ_start, succ_list)
+    return -1, t
+
+
+@njit(cache=True)
+def regret_insertion_groups(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration, ready, capable,
+                            group_of, group_start, group_members, pred_start, pred_list, succ_start, succ_list):
+    """:func:`regret_insertion` over units: precedence groups (inserted whole) and the other single tasks."""
+    m, p = capable.shape
+    n_groups = group_start.shape[0] - 1
+    single = np.flatnonzero(group_of < 0)
+    n_units = n_groups + single.shape[0]
+    unit_ok = np.zeros((m, n_units), dtype=np.bool_)
+    for a in range(m):
+        for g in range(n_groups):
+            ok = True
+            for k in range(group_start[g], group_start[g + 1]):
+                ok = ok and capable[a, group_members[k]]
+            unit_ok[a, g] = ok
+        for i in range(single.shape[0]):
+            unit_ok[a, n_groups + i] = capable[a, single[i]]
+    routes = np.zeros((m, p + 1), dtype=np.int64)
+    lengths = np.zeros(m, dtype=np.int64)
+    buf = np.zeros(p + 1, dtype=np.int64)
+    cost = np.full((m, n_units), np.inf)
+    pos = np.zeros((m, n_units), dtype=np.int64)
+    for a in range(m):
+        for u in range(n_units):
+            if unit_ok[a, u]:
+                pos[a, u], cost[a, u] = _unit_score(a, u, n_groups, single, routes, lengths, buf, dist_tt,
+                                                    dist_from_start, dist_to_end, empty_cost, speed, duration, ready,
+                                                    group_of, group_start, group_members, pred_start, pred_list,
+                                                    succ_start, succ_list)
+    assigned = np.zeros(n_units, dtype=np.bool_)
+    for _ in range(n_units):
+        best_u = -1
+        best_regret = -1.0
+        best_first = 0.0
+        best_a = -1
+        for u in range(n_units):
+            if assigned[u]:
+                continue
+            f1 = np.inf
+            f2 = np.inf
+            a1 = -1
+            for a in range(m):
+                c = cost[a, u]
+                if c < f1:
+                    f2 = f1
+                    f1 = c
+                    a1 = a
+                elif c < f2:
+                    f2 = c
+            regret = f2 - f1 if f2 < np.inf else np.inf
+            if best_u < 0 or regret > best_regret or (regret == best_regret and f1 > best_first):
+                best_u, best_regret, best_first, best_a = u, regret, f1, a1
+        u, a = best_u, best_a
+        if u >= n_groups:
+            lengths[a] = _kernels.insert_at(routes[a], lengths[a], single[u - n_groups], pos[a, u])
+        else:
+            n, _ = _kernels.insert_group(a, routes[a], lengths[a], u, buf, dist_tt, dist_from_start, dist_to_end,
+                                         empty_cost, speed, duration, ready, group_of, group_start, group_members,
+                                         pred_start, pred_list, succ_start, succ_list)
+            routes[a, :n] = buf[:n]
+            lengths[a] = n
+        assigned[u] = True
+        for v in range(n_units):
+            if not assigned[v] and unit_ok[a, v]:
+                pos[a, v], cost[a, v] = _unit_score(a, v, n_groups, single, routes, lengths, buf, dist_tt,
+                                                    dist_from_start, dist_to_end, empty_cost, speed, duration, ready,
+                                                    group_of, group_start, group_members, pred_start, pred_list,
+                                                    succ_start, succ_list)
+    flat = np.empty(p, dtype=np.int64)
+    at = 0
+    for a in range(m):
+        flat[at:at + lengths[a]] = routes[a, :lengths[a]]
+        at += lengths[a]
+    return flat, lengths
+
+
+def greedy_flat(arrays: ProblemArrays, precedence: PrecedenceArrays | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Regret-insertion routes for a planning state's arrays, as (flat local indices, lengths).
+
+    ``precedence`` (:attr:`PlanningState.precedence`) with pending groups selects the group-aware kernel.
+    """
     a = arrays
+    if precedence is not None and precedence.n_groups:
+        c = precedence
+        return regret_insertion_groups(a.dist_tt, a.dist_from_start, a.dist_to_end, a.empty_cost, a.speed, a.duration,
+                                       a.ready, a.capable, c.group_of, c.group_start, c.group_members, c.pred_start,
+                                       c.pred_list, c.succ_start, c.succ_list)
     return regret_insertion(a.dist_tt, a.dist_from_start, a.dist_to_end, a.empty_cost, a.speed, a.duration, a.ready,
                             a.capable)
 
@@ -91,8 +197,8 @@ def plan_greedy(state: PlanningState, *, seed=0, population=None, generations=No
     """
     _compile()
     t0 = time.perf_counter()
-    routes = state.from_flat(*greedy_flat(state.arrays))
-    if warm_start is not None and state.makespan(warm_start) < state.makespan(routes):
+    routes = state.from_flat(*greedy_flat(state.arrays, state.precedence))
+    if warm_start is not None and state.objective(warm_start) < state.objective(routes):
         routes = warm_start
     return make_plan(state, routes, "greedy", seconds=time.perf_counter() - t0)
 
@@ -101,3 +207,5 @@ def plan_greedy(state: PlanningState, *, seed=0, population=None, generations=No
 @cache
 def _compile() -> None:
     greedy_flat(tiny_state().arrays)
+    state = tiny_state(precedence=True)
+    greedy_flat(state.arrays, state.precedence)

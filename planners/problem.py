@@ -10,10 +10,21 @@ get empty routes). Finish time of a robot = its ready time + travel (Euclidean
 distance / speed) through its tasks + their durations + the return leg its
 scenario's ``route_end`` asks for. Makespan = max over live robots, measured from
 the planning state's time origin (its ``ready`` offsets are relative to it).
+
+Objective (what planners minimise): ``J = w_max * max_a C_a + w_sum * sum_a C_a`` over
+live robots' finish times ``C_a`` with the scenario's ``objective_weights``; the default
+``(1, 0)`` makes ``J`` the makespan. A robot with no task that still stands at its start
+costs nothing (``C_a = ready``, the authors' unused salesperson), also when routes end at
+a depot.
+
+Precedence: a pair ``(i, j)`` of the scenario constrains a state only while both tasks
+are pending (once ``i`` is done, ``j`` is free); both then go to one robot, ``i`` first.
+:attr:`PlanningState.precedence` holds the pending pairs and groups in local indices.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cache, cached_property
 from typing import Any, NamedTuple
@@ -36,6 +47,24 @@ class ProblemArrays(NamedTuple):
     ready: np.ndarray  # (m,) [s]
     capable: np.ndarray  # (m, p) bool, robot alive and holding the task's capability
     alive: np.ndarray  # (m,) bool
+
+
+class PrecedenceArrays(NamedTuple):
+    """The numba-facing precedence of a planning state, in local task indices (all empty without precedence)."""
+
+    pairs: np.ndarray  # (q, 2) pending (before, after) pairs
+    group_of: np.ndarray  # (p,) group index of each task, -1 when it is in no pair
+    group_start: np.ndarray  # (G + 1,) group g is group_members[group_start[g]:group_start[g + 1]]
+    group_members: np.ndarray  # each group's tasks in a topological order
+    pred_start: np.ndarray  # (p + 1,) task t's predecessors are pred_list[pred_start[t]:pred_start[t + 1]]
+    pred_list: np.ndarray
+    succ_start: np.ndarray  # (p + 1,) task t's successors are succ_list[succ_start[t]:succ_start[t + 1]]
+    succ_list: np.ndarray
+    weights: np.ndarray  # (2,) objective (w_max, w_sum)
+
+    @property
+    def n_groups(self) -> int:
+        return int(self.group_start.shape[0] - 1)
 
 
 def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -87,6 +116,12 @@ class PlanningState:
         if len(orphan):
             j = int(ids[orphan[0]])
             raise ValueError(f"task_ids: task {j} needs capability {int(sc.task_required_capability[j])}, held by no live robot")
+        if sc.has_precedence:
+            live_caps = sc.agent_capabilities[alive]
+            for group in _pending_groups(sc, ids):
+                if not live_caps[:, np.unique(sc.task_required_capability[group])].all(axis=1).any():
+                    raise ValueError(f"task_ids: tasks {', '.join(map(str, group))} are linked by precedence and no "
+                                     "live robot holds all their capabilities")
         for arr in (ids, pos, ready, alive):
             arr.setflags(write=False)
         object.__setattr__(self, "task_ids", ids)
@@ -119,10 +154,11 @@ class PlanningState:
             # Closed tours return to the robots' original starts, wherever they are now.
             dist_to_end = _distances(sc.agent_start_m, task_pos)
             empty_cost = np.sqrt(((self.agent_position_m - sc.agent_start_m) ** 2).sum(axis=1))
-        else:  # nearest_depot
+        else:  # nearest_depot; a robot still at its start (never used) does not move
             nearest = _distances(task_pos, sc.depot_position_m).min(axis=1) if p else np.zeros(0)
             dist_to_end = np.broadcast_to(nearest, (m, p)).copy()
             empty_cost = _distances(self.agent_position_m, sc.depot_position_m).min(axis=1)
+            empty_cost[(self.agent_position_m == sc.agent_start_m).all(axis=1)] = 0.0
         capable = sc.capable()[:, self.task_ids] & self.agent_alive[:, None]
         out = ProblemArrays(
             np.ascontiguousarray(dist_tt),
@@ -136,6 +172,43 @@ class PlanningState:
             self.agent_alive.copy(),
         )
         return out
+
+    @cached_property
+    def precedence(self) -> PrecedenceArrays:
+        """Pending precedence pairs and groups in local indices, plus the objective weights."""
+        sc = self.scenario
+        p = self.n_pending
+        weights = np.array(sc.objective_weights, dtype=np.float64)
+        group_of = np.full(p, -1, np.int64)
+        if not sc.has_precedence:
+            e = np.zeros(0, np.int64)
+            return PrecedenceArrays(np.zeros((0, 2), np.int64), group_of, np.zeros(1, np.int64), e,
+                                    np.zeros(p + 1, np.int64), e, np.zeros(p + 1, np.int64), e, weights)
+        local = np.full(sc.n_tasks, -1, np.int64)
+        local[self.task_ids] = np.arange(p)
+        both = (local[sc.precedence[:, 0]] >= 0) & (local[sc.precedence[:, 1]] >= 0)
+        pairs = np.ascontiguousarray(local[sc.precedence[both]]).reshape(-1, 2)
+        groups = [local[g] for g in _pending_groups(sc, self.task_ids)]
+        for g, members in enumerate(groups):
+            group_of[members] = g
+        group_start = np.zeros(len(groups) + 1, np.int64)
+        group_start[1:] = np.cumsum([len(g) for g in groups])
+        members = np.concatenate(groups).astype(np.int64) if groups else np.zeros(0, np.int64)
+        def adjacency(key: int) -> tuple[np.ndarray, np.ndarray]:
+            order = np.argsort(pairs[:, key], kind="stable")
+            start = np.zeros(p + 1, np.int64)
+            start[1:] = np.cumsum(np.bincount(pairs[:, key], minlength=p))
+            return start, pairs[order, 1 - key].copy()
+
+        pred_start, pred_list = adjacency(1)
+        succ_start, succ_list = adjacency(0)
+        return PrecedenceArrays(pairs, group_of, group_start, members, pred_start, pred_list, succ_start, succ_list,
+                                weights)
+
+    @property
+    def constrained(self) -> bool:
+        """True when pending precedence pairs exist or the objective has a sum term."""
+        return bool(self.precedence.pairs.shape[0]) or self.scenario.objective_weights[1] != 0.0
 
     def local_index(self) -> dict[int, int]:
         """Global task id -> local index in :attr:`task_ids`."""
@@ -167,6 +240,29 @@ class PlanningState:
         """Max finish time [s] over live robots."""
         return float(self.finish_times(routes).max())
 
+    def objective(self, routes: list[np.ndarray] | tuple[np.ndarray, ...]) -> float:
+        """``J = w_max * makespan + w_sum * sum of live finish times`` [s] (module docstring)."""
+        return objective_of(self, self.finish_times(routes))
+
+
+def objective_of(state: PlanningState, finish_times_s: np.ndarray) -> float:
+    """The objective [s] of a plan with these (m,) finish times (failed robots ignored)."""
+    live = np.asarray(finish_times_s)[state.agent_alive]
+    w_max, w_sum = state.scenario.objective_weights
+    return float(w_max * live.max() + (w_sum * live.sum() if w_sum else 0.0))
+
+
+def _pending_groups(sc: Scenario, ids: np.ndarray) -> list[list[int]]:
+    """Precedence groups among the pending ``ids`` (pairs with a finished task no longer bind)."""
+    pending = np.zeros(sc.n_tasks, bool)
+    pending[ids] = True
+    keep = pending[sc.precedence[:, 0]] & pending[sc.precedence[:, 1]]
+    if not keep.any():
+        return []
+    from glocal_env.scenario import _groups
+
+    return _groups(sc.precedence[keep], sc.n_tasks)
+
 
 def check_routes(state: PlanningState, routes: Any) -> None:
     """Raise ValueError unless ``routes`` does each pending task exactly once with capable live robots."""
@@ -190,6 +286,15 @@ def check_routes(state: PlanningState, routes: Any) -> None:
     if len(seen) != len(pending):
         missing = sorted(pending - set(seen))
         raise ValueError(f"routes: {len(missing)} pending task(s) unassigned, e.g. task {missing[0]}")
+    if sc.has_precedence:
+        order = {int(t): k for r in routes for k, t in enumerate(np.asarray(r, dtype=np.int64).reshape(-1))}
+        for i, j in sc.precedence.tolist():
+            if i in seen and j in seen:
+                if seen[i] != seen[j]:
+                    raise ValueError(f"routes: precedence ({i}, {j}): task {i} is in routes[{seen[i]}] but task {j} "
+                                     f"in routes[{seen[j]}] (both must go to one robot)")
+                if order[i] > order[j]:
+                    raise ValueError(f"routes[{seen[i]}]: precedence ({i}, {j}): task {j} comes before task {i}")
 
 
 @dataclass(frozen=True)
@@ -199,6 +304,7 @@ class Plan:
     Attributes:
         routes: one int64 array of global task ids per robot, in execution order.
         makespan_s: max finish time over live robots [s], from the state's time origin.
+        objective_s: the scenario's objective ``J`` [s] (equals ``makespan_s`` for min-max).
         finish_times_s: (m,) each robot's finish time [s].
         planner: planner name.
         seconds: planner wall time [s], excluding one-time JIT compilation.
@@ -210,6 +316,7 @@ class Plan:
     makespan_s: float
     finish_times_s: np.ndarray
     planner: str
+    objective_s: float = math.nan
     seconds: float = 0.0
     generations: int = 0
     population: int = 0
@@ -220,6 +327,7 @@ class Plan:
         """JSON-ready summary (the ``glocal plan --json`` object)."""
         return {
             "makespan_s": float(self.makespan_s),
+            "objective_s": float(self.objective_s),
             "routes": [[int(t) for t in r] for r in self.routes],
             "finish_times_s": [float(x) for x in self.finish_times_s],
             "planner": self.planner,
@@ -234,15 +342,18 @@ def make_plan(state: PlanningState, routes: Any, planner: str, **stats: Any) -> 
     """Check ``routes`` and wrap them into a :class:`Plan` with evaluated times."""
     routes = tuple(np.asarray(r, dtype=np.int64).copy() for r in routes)
     finish = state.finish_times(routes)
-    return Plan(routes=routes, makespan_s=float(finish.max()), finish_times_s=finish, planner=planner, **stats)
+    return Plan(routes=routes, makespan_s=float(finish.max()), finish_times_s=finish, planner=planner,
+                objective_s=objective_of(state, finish), **stats)
 
 
 @cache
-def tiny_state() -> PlanningState:
-    """A 3-task, 2-robot state for compiling (or loading cached) numba kernels before timing a planner."""
+def tiny_state(precedence: bool = False) -> PlanningState:
+    """A 3-task, 2-robot state for compiling (or loading cached) numba kernels before timing a planner
+    (``precedence``: with the pair (2, 0) and the ECTSP objective, for the constrained kernels)."""
     sc = Scenario(
         agent_start_m=[[0.0, 0.0], [1.0, 1.0]], agent_capabilities=[[True], [True]], agent_speed_mps=[1.0, 1.0],
         task_position_m=[[1.0, 0.0], [0.0, 1.0], [2.0, 2.0]], task_duration_s=[1.0, 1.0, 1.0],
-        task_required_capability=[0, 0, 0],
+        task_required_capability=[0, 0, 0], precedence=[[2, 0]] if precedence else np.zeros((0, 2), np.int64),
+        objective_weights=(1.0, 0.1) if precedence else (1.0, 0.0),
     )
     return PlanningState.initial(sc)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
-SHARED_BENCHMARKS = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"
+# GLOCAL_SHARED overrides the location (e.g. for a git worktree that is not beside ../shared)
+SHARED_BENCHMARKS = Path(os.environ.get("GLOCAL_SHARED", Path(__file__).resolve().parents[1].parent / "shared")) / "benchmarks"
 
 
 @pytest.fixture

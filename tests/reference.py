@@ -5,6 +5,11 @@
 - :func:`exact_min_max`: the exact min-max optimum of a tiny planning state, by
   Held-Karp dynamic programming per robot and an optimal split of the task set over
   robots (n <= 10 pending tasks).
+- :func:`naive_objective`, :func:`naive_precedence_ok`: the objective ``J`` and the
+  precedence rule (both tasks of a pending pair on one robot, in order), written out.
+- :func:`exact_objective`: the exact optimum of ``J`` with precedence, by Held-Karp per
+  robot restricted to precedence-respecting orders and every assignment of groups to
+  robots (tiny states).
 """
 
 from __future__ import annotations
@@ -44,13 +49,33 @@ def naive_finish_times(state: PlanningState, routes) -> list[float]:
             t += _dist(here, sc.task_position_m[task]) / sc.agent_speed_mps[a]
             t += float(sc.task_duration_s[task])
             here = sc.task_position_m[task]
-        t += _end_leg(state, a, here) / sc.agent_speed_mps[a]
+        unused = len(route) == 0 and tuple(here) == tuple(sc.agent_start_m[a])  # never left its start: stays
+        t += 0.0 if unused else _end_leg(state, a, here) / sc.agent_speed_mps[a]
         out.append(t)
     return out
 
 
-def _best_routes(state: PlanningState, robot: int, tasks: list[int]) -> dict[int, tuple[float, tuple[int, ...]]]:
-    """Held-Karp: for every subset mask of ``tasks`` the robot can do, its best finish time and order."""
+def _pending_pairs(state: PlanningState) -> list[tuple[int, int]]:
+    pending = {int(t) for t in state.task_ids}
+    return [(i, j) for i, j in state.scenario.precedence.tolist() if i in pending and j in pending]
+
+
+def naive_precedence_ok(state: PlanningState, routes) -> bool:
+    """Every pending pair (i, j): i and j in one route, i first."""
+    where = {int(t): (a, k) for a, r in enumerate(routes) for k, t in enumerate(r)}
+    return all(where[i][0] == where[j][0] and where[i][1] < where[j][1] for i, j in _pending_pairs(state))
+
+
+def naive_objective(state: PlanningState, routes) -> float:
+    """J = w_max * max + w_sum * sum of the live robots' finish times."""
+    w_max, w_sum = state.scenario.objective_weights
+    live = [t for a, t in enumerate(naive_finish_times(state, routes)) if state.agent_alive[a]]
+    return w_max * max(live) + w_sum * sum(live)
+
+
+def _best_routes(state: PlanningState, robot: int, tasks: list[int], pairs=()) -> dict[int, tuple[float, tuple[int, ...]]]:
+    """Held-Karp: for every subset mask of ``tasks`` the robot can do, its best finish time and order
+    (orders that put a pair's second task before its first excluded)."""
     sc = state.scenario
     speed = float(sc.agent_speed_mps[robot])
     start = state.agent_position_m[robot]
@@ -68,13 +93,15 @@ def _best_routes(state: PlanningState, robot: int, tasks: list[int]) -> dict[int
                 continue
             t0, order = path[(mask, last)]
             for nxt in range(k):
-                if mask & (1 << nxt):
+                if mask & (1 << nxt) or any(j == tasks[nxt] and not mask >> tasks.index(i) & 1 for i, j in pairs):
                     continue
                 key = (mask | (1 << nxt), nxt)
                 t = t0 + _dist(pos[last], pos[nxt]) / speed + dur[nxt]
                 if key not in path or t < path[key][0]:
                     path[key] = (t, order + (tasks[nxt],))
-    best: dict[int, tuple[float, tuple[int, ...]]] = {0: (ready + _end_leg(state, robot, start) / speed, ())}
+    unused = tuple(start) == tuple(sc.agent_start_m[robot])
+    best: dict[int, tuple[float, tuple[int, ...]]] = {
+        0: (ready + (0.0 if unused else _end_leg(state, robot, start)) / speed, ())}
     for (mask, last), (t, order) in path.items():
         total = t + _end_leg(state, robot, pos[last]) / speed
         if mask not in best or total < best[mask][0]:
@@ -118,6 +145,36 @@ def exact_min_max(state: PlanningState) -> tuple[float, list[list[int]]]:
         raise ValueError("exact_min_max: no feasible plan")
     span, routes = split[full]
     return span, [list(r) for r in routes]
+
+
+def exact_objective(state: PlanningState) -> tuple[float, list[list[int]]]:
+    """The optimal J [s] and one optimal plan of a tiny state, precedence respected
+    (<= 10 tasks and <= 2e5 task-to-robot assignments)."""
+    sc = state.scenario
+    tasks = [int(t) for t in state.task_ids]
+    if len(tasks) > 10:
+        raise ValueError(f"exact_objective: at most 10 tasks, got {len(tasks)}")
+    pairs = _pending_pairs(state)
+    w_max, w_sum = sc.objective_weights
+    live = [a for a in range(sc.n_agents) if state.agent_alive[a]]
+    best = {a: _best_routes(state, a, tasks, pairs) for a in live}
+    options = [[a for a in live if sc.agent_capabilities[a, sc.task_required_capability[t]]] for t in tasks]
+    if math.prod(len(o) for o in options) > 200_000:
+        raise ValueError("exact_objective: too many assignments")
+    index = {t: i for i, t in enumerate(tasks)}
+    top: tuple[float, list[list[int]]] | None = None
+    for owners in itertools.product(*options):
+        if any(owners[index[i]] != owners[index[j]] for i, j in pairs):
+            continue
+        masks = {a: sum(1 << i for i, o in enumerate(owners) if o == a) for a in live}
+        times = [best[a][masks[a]][0] for a in live]
+        value = w_max * max(times) + w_sum * sum(times)
+        if top is None or value < top[0]:
+            routes = [list(best[a][masks[a]][1]) if a in best else [] for a in range(sc.n_agents)]
+            top = (value, routes)
+    if top is None:
+        raise ValueError("exact_objective: no feasible plan")
+    return top
 
 
 def all_feasible_plans(state: PlanningState):

@@ -60,8 +60,15 @@ def test_valid_scenario_is_read_only_and_typed() -> None:
         ({"route_end": "home"}, r"route_end: expected one of"),
         ({"route_end": "nearest_depot"}, r"depot_position_m: route_end='nearest_depot' needs at least one depot"),
         ({"depot_position_m": [[1.0, 2.0, 3.0]]}, r"depot_position_m: expected shape \(d, 2\)"),
-        ({"task_precedence": [-1, 3, -1]}, r"task_precedence\[1\]: 3 is not a task id"),
-        ({"task_precedence": [-1, -1]}, r"task_precedence: expected shape \(3,\)"),
+        ({"precedence": [[0, 3]]}, r"precedence\[0\]: \(0, 3\): 3 is not a task id \(0..2\)"),
+        ({"precedence": [[1, 1]]}, r"precedence\[0\]: \(1, 1\): a task cannot precede itself"),
+        ({"precedence": [[1, 2], [1, 2]]}, r"precedence\[1\]: \(1, 2\): duplicate of precedence\[0\]"),
+        ({"precedence": [[1, 2], [2, 1]]}, r"precedence: cycle 1 -> 2 -> 1"),
+        ({"precedence": [[0, 1]]}, r"precedence: tasks 0, 1 must be done by one robot, but no robot holds all"),
+        ({"precedence": [0, 1, 2]}, r"precedence: expected a 2-D array|precedence: expected shape \(K, 2\)"),
+        ({"objective_weights": (1.0, -0.1)}, r"objective_weights: expected \(w_max, w_sum\) finite, >= 0"),
+        ({"objective_weights": (1.0,)}, r"objective_weights: expected \(w_max, w_sum\)"),
+        ({"objective_weights": "fastest"}, r"objective_weights: unknown objective 'fastest'"),
         ({"capability_labels": ("red",)}, r"capability_labels: expected 2 labels"),
     ],
 )
@@ -81,7 +88,8 @@ def test_invalid_field_is_named(changes, message) -> None:
         ({"agent_capabilities": [[True, False], [True]]}, r"agent_capabilities: cannot be read"),
         ({"task_required_capability": [[0], [1, 1], [1]]}, r"task_required_capability: cannot be read"),
         ({"depot_position_m": [[0.0, 0.0], [1.0]]}, r"depot_position_m: cannot be read"),
-        ({"task_precedence": [[0], [1, 1], [1]]}, r"task_precedence: cannot be read"),
+        ({"precedence": [[0], [1, 1], [1]]}, r"precedence: cannot be read"),
+        ({"objective_weights": ("a", "b")}, r"objective_weights: expected \(w_max, w_sum\) numbers"),
     ],
 )
 def test_wrong_type_is_named(changes, message) -> None:
@@ -162,3 +170,39 @@ def test_generator_invariants(n_tasks, n_agents, n_capabilities, low, extra, min
     assert sc.agent_capabilities.sum(axis=0).min() >= holders  # the min_holders guarantee
     assert np.all((sc.task_required_capability >= 0) & (sc.task_required_capability < n_capabilities))
     assert sc == generate_scenario(n_tasks, n_agents, n_capabilities, seed=seed, **kwargs)
+
+
+def test_precedence_groups_and_objective_presets() -> None:
+    sc = Scenario(**fields(precedence=[[2, 1]], objective_weights="ectsp"))
+    assert sc.precedence.tolist() == [[2, 1]] and sc.precedence_groups() == [[2, 1]]
+    assert sc.objective_weights == (1.0, 0.1) and Scenario(**fields()).objective_weights == (1.0, 0.0)
+    assert sc != Scenario(**fields(objective_weights="ectsp"))
+    tree = Scenario(**fields(task_required_capability=[1, 1, 1], precedence=[[0, 2], [1, 2]]))
+    assert tree.precedence_groups() == [[0, 1, 2]]
+
+
+@settings(max_examples=40, deadline=None)
+@given(n_tasks=st.integers(2, 40), n_agents=st.integers(2, 6), seed=st.integers(0, 2**32 - 1),
+       share=st.floats(0.0, 0.45))
+def test_generated_precedence_forms_doable_chains(n_tasks, n_agents, seed, share) -> None:
+    plain = generate_scenario(n_tasks, n_agents, seed=seed, min_holders=1)
+    try:
+        sc = generate_scenario(n_tasks, n_agents, seed=seed, min_holders=1, precedence_pairs=share)
+    except ValueError as exc:  # too few colour-compatible chain ends: reported, never silently fewer
+        assert "precedence_pairs: could only draw" in str(exc)
+        return
+    assert sc.precedence.shape == (round(share * n_tasks), 2)
+    assert sc.with_(precedence=np.zeros((0, 2), np.int64), name=plain.name) == plain  # same draws otherwise
+    assert len(set(sc.precedence[:, 0].tolist())) == len(sc.precedence)  # one successor per task
+    assert len(set(sc.precedence[:, 1].tolist())) == len(sc.precedence)  # one predecessor per task
+    for group in sc.precedence_groups():  # validated already; restated: some robot does each chain alone
+        assert sc.agent_capabilities[:, np.unique(sc.task_required_capability[group])].all(axis=1).any()
+
+
+def test_generator_rejects_bad_precedence_counts() -> None:
+    with pytest.raises(ValueError, match=r"precedence_pairs: expected 0..4 pairs"):
+        generate_scenario(5, 3, precedence_pairs=5)
+    with pytest.raises(ValueError, match=r"precedence_pairs: a fraction must be in \[0, 1\)"):
+        generate_scenario(5, 3, precedence_pairs=1.5)
+    with pytest.raises(TypeError, match="precedence_pairs"):
+        generate_scenario(5, 3, precedence_pairs="3")

@@ -42,14 +42,28 @@ def test_round_trip_with_every_optional_field(tmp_path: Path) -> None:
         task_required_capability=[1, 0],
         route_end="nearest_depot",
         depot_position_m=[[7.0, 8.0]],
-        task_precedence=[1, -1],
+        precedence=[[1, 0]],
+        objective_weights=(1.0, 0.1),
         capability_labels=("red", "blue"),
         name="all fields ✓",
     )
     path = save_scenario(sc, tmp_path / "s.json")
     assert_bit_identical(load_scenario(path), sc)
     data = json.loads(path.read_text(encoding="utf-8"))
-    assert data["format"] == "glocal-scenario" and data["version"] == 1
+    assert data["format"] == "glocal-scenario" and data["version"] == 2
+    assert data["precedence"] == [[1, 0]] and data["objective_weights"] == [1.0, 0.1]
+
+
+def test_version_1_file_is_read_with_its_ignored_precedence_dropped(tmp_path: Path) -> None:
+    data = scenario_to_dict(generate_scenario(3, 3, seed=0))
+    data.update(version=1, task_precedence=[1, -1, -1])
+    del data["precedence"], data["objective_weights"]
+    path = tmp_path / "v1.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    sc = load_scenario(path)
+    assert sc == generate_scenario(3, 3, seed=0) and not sc.has_precedence
+    del data["task_precedence"]
+    expect_error(tmp_path, json.dumps(data), r"task_precedence: missing field")
 
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
@@ -70,17 +84,20 @@ def scenarios(draw) -> Scenario:
     n_depots = draw(st.integers(0, 2))
     end = draw(st.sampled_from(("open", "start", "nearest_depot") if n_depots else ("open", "start")))
     pts = st.lists(st.lists(finite, min_size=2, max_size=2), min_size=n, max_size=n)
+    req = [int(held[draw(st.integers(0, len(held) - 1))]) for _ in range(n)]
     return Scenario(
         agent_start_m=draw(st.lists(st.lists(finite, min_size=2, max_size=2), min_size=m, max_size=m)),
         agent_capabilities=caps,
         agent_speed_mps=draw(st.lists(st.floats(min_value=1e-9, max_value=1e9), min_size=m, max_size=m)),
         task_position_m=np.array(draw(pts), dtype=np.float64).reshape(n, 2),
         task_duration_s=draw(st.lists(st.floats(min_value=0.0, max_value=1e12), min_size=n, max_size=n)),
-        task_required_capability=[int(held[draw(st.integers(0, len(held) - 1))]) for _ in range(n)],
+        task_required_capability=req,
         route_end=end,
         depot_position_m=np.array(draw(st.lists(st.lists(finite, min_size=2, max_size=2), min_size=n_depots,
                                                 max_size=n_depots)), dtype=np.float64).reshape(n_depots, 2),
-        task_precedence=draw(st.none() | st.just([draw(st.integers(-1, n - 1)) for _ in range(n)])),
+        precedence=np.array([(i, i + 1) for i in range(n - 1) if req[i] == req[i + 1] and draw(st.booleans())],
+                            dtype=np.int64).reshape(-1, 2),
+        objective_weights=draw(st.sampled_from([(1.0, 0.0), (1.0, 0.1), (0.5, 2.0)])),
         capability_labels=draw(st.none() | st.just(tuple(draw(st.text(max_size=4)) for _ in range(k)))),
         name=draw(st.text(max_size=10)),
     )
@@ -155,9 +172,9 @@ def test_not_a_scenario_file(tmp_path: Path, text: str, pattern: str) -> None:
     expect_error(tmp_path, text, pattern)
 
 
-@pytest.mark.parametrize("version", [2, 0, "1", None, True])
+@pytest.mark.parametrize("version", [3, 0, "1", None, True])
 def test_unsupported_version(tmp_path: Path, version) -> None:
-    expect_error(tmp_path, with_changes(version=version), r"version: this glocal reads version 1")
+    expect_error(tmp_path, with_changes(version=version), r"version: this glocal reads versions 1 and 2")
 
 
 @pytest.mark.parametrize("field", [k for k in good_dict() if k not in ("format", "version")])
@@ -209,7 +226,9 @@ def test_huge_integer_capability(tmp_path: Path) -> None:
         ({"route_end": 3}, r"route_end: expected a string, got a number"),
         ({"name": None}, r"name: expected a string, got null"),
         ({"capability_labels": ["a", 1]}, r"capability_labels\[1\]: expected a string, got a number"),
-        ({"task_precedence": [0, 1.5]}, r"task_precedence\[1\]: expected an integer"),
+        ({"precedence": [[0, 1.5]]}, r"precedence\[0\]\[1\]: expected an integer"),
+        ({"precedence": [[0, 1, 2]]}, r"precedence\[0\]: expected \[before, after\], got 3"),
+        ({"objective_weights": [1.0, "x"]}, r"objective_weights\[1\]: expected a number"),
         ({"depot_position_m": None}, r"depot_position_m: expected a list, got null"),
     ],
 )
@@ -229,7 +248,11 @@ def test_wrong_types(tmp_path: Path, changes: dict, pattern: str) -> None:
         ({"task_duration_s": [10.0]}, r"task_duration_s: expected shape \(2,\)"),
         ({"route_end": "home"}, r"route_end: expected one of"),
         ({"route_end": "nearest_depot"}, r"depot_position_m: route_end='nearest_depot' needs at least one depot"),
-        ({"task_precedence": [0, 9]}, r"task_precedence\[1\]: 9 is not a task id"),
+        ({"precedence": [[0, 9]]}, r"precedence\[0\]: \(0, 9\): 9 is not a task id"),
+        ({"precedence": [[0, 1], [1, 0]]}, r"precedence: cycle 0 -> 1 -> 0"),
+        ({"precedence": [[0, 1]], "agent_capabilities": [[True, False], [False, True]]},
+         r"precedence: tasks 0, 1 must be done by one robot, but no robot holds all of their capabilities 0, 1"),
+        ({"objective_weights": [0.0, 0.0]}, r"objective_weights: expected \(w_max, w_sum\)"),
         ({"capability_labels": ["a"]}, r"capability_labels: expected 2 labels"),
         ({"agent_capabilities": [[False, False], [True, True]]}, r"agent_capabilities\[0\]: robot 0 holds no"),
     ],
@@ -292,10 +315,14 @@ def test_ectsp_small_file(tmp_path: Path) -> None:
     assert sc.agent_speed_mps.tolist() == [10.0, 5.5]
     assert sc.task_position_m.tolist() == [[10.5, 20.0], [30.0, 40.25], [50.0, 60.0]]
     assert sc.task_duration_s.tolist() == [100.0, 0.0, 7.0]
-    assert sc.task_precedence.tolist() == [-1, 0, -1]
+    assert not sc.has_precedence and sc.objective_weights == (1.0, 0.0)  # the relaxed problem
     assert sc.depot_position_m.tolist() == [[100.0, 200.0], [300.0, 400.0]]
     assert sc.route_end == "open" and sc.name == "ectsp-inst"
     assert read_ectsp(tmp_path / "inst", to_depots=True).route_end == "nearest_depot"
+    full = read_ectsp(tmp_path / "inst", full=True)
+    assert full.precedence.tolist() == [[1, 0]] and full.objective_weights == (1.0, 0.1)
+    assert full.route_end == "nearest_depot" and full.with_(precedence=[], objective_weights=(1, 0)) == \
+        sc.with_route_end("nearest_depot")
 
 
 def test_ectsp_text_labels_sort_as_text(tmp_path: Path) -> None:
@@ -322,7 +349,12 @@ def expect_ectsp_error(directory: Path, pattern: str, error: type[Exception] = V
         ({"cities": [" 0 1 2 3 10 -1", " 1 30 40 -5 2 -1"]},
          r"task_duration_s\[1\]: duration must be >= 0.*\(Cities_7.txt line 3\)"),
         ({"cities": [" 0 1 2 3 10 -1", " 1 30 40 0 2 5"]},
-         r"task_precedence\[1\]: 5 is not a task id.*\(Cities_7.txt line 3\)"),
+         r"Cities_7.txt: line 3: Precede: 5 is not a city id \(0..1\) or -1"),
+        ({"cities": [" 0 1 2 3 10 -1", " 1 30 40 0 2 1"]}, r"Cities_7.txt: line 3: Precede: a city cannot precede"),
+        ({"cities": [" 0 1 2 3 10 2", " 1 30 40 0 2 0", " 2 5 5 5 2 1"]},
+         r"Cities_7.txt: lines 2, 3, 4: precedence: cycle 0 -> 2 -> 1 -> 0"),
+        ({"cities": [" 0 1 2 3 10 -1", " 1 30 40 0 2 0"], "sales": [" 0 1 2 2 10 0", " 1 3 4 10 5.5 1"]},
+         r"Cities_7.txt: lines 2, 3: precedence: tasks 1, 0 must be done by one robot, but no robot holds"),
         ({"cities": [" 0 1 2 3 10 -1", " 1 30 40 0 4 -1"]},
          r"task_required_capability\[1\]: no robot holds capability 1 .*\(Cities_7.txt line 3\)"),
         ({"sales": [" 0 1 2 10 0"]}, r"Salespersons_7.txt: line 2: expected at least 6 columns"),
@@ -367,8 +399,11 @@ def test_ectsp_shared_instances(shared_benchmarks: Path, k: int) -> None:
     assert sc.task_duration_s.min() >= 10 and sc.task_duration_s.max() <= 999
     assert sc.task_position_m.min() >= 0 and sc.task_position_m.max() <= 222_600
     assert sc.capability_labels == tuple(sorted(sc.capability_labels, key=int))
-    assert sc.task_precedence is not None and sc.depot_position_m.shape[0] >= 1
+    assert not sc.has_precedence and sc.depot_position_m.shape[0] >= 1
+    full = read_ectsp(shared_benchmarks / "ectsp" / f"instance_{k}", full=True)
+    assert full.has_precedence and full.objective_weights == (1.0, 0.1) and full.route_end == "nearest_depot"
     PlanningState.initial(sc)  # every task has a capable robot
+    PlanningState.initial(full)  # and every precedence group a robot that can do it alone
 
 
 def test_ectsp_shared_instance_values(shared_benchmarks: Path) -> None:
@@ -384,7 +419,8 @@ def test_ectsp_shared_instance_values(shared_benchmarks: Path) -> None:
     assert sc.agent_start_m[2].tolist() == [97689.9, 80873.8]
     assert sc.depot_position_m.tolist() == [[127714.0, 150482.0], [187933.0, 214764.0], [17115.1, 171729.0]]
     first = read_ectsp(shared_benchmarks / "ectsp" / "instance_0")
-    assert first.task_precedence.tolist() == [-1] * 9 + [3]
+    assert read_ectsp(shared_benchmarks / "ectsp" / "instance_0", full=True).precedence.tolist() == [[9, 3]]
+    assert not first.has_precedence
     assert read_ectsp(d, to_depots=True).route_end == "nearest_depot"
 
 
