@@ -174,6 +174,9 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
         raise TypeError(f"seed: expected an int or numpy.random.Generator, got {type(seed).__name__}")
     if state.n_pending == 0:
         return make_plan(state, [np.zeros(0, np.int64)] * state.scenario.n_agents, "ga", population=population)
+    if state.constrained:
+        raise ValueError("planner 'ga': precedence and sum objectives are not supported yet; use memetic, greedy "
+                         "or ortools")
     _warm_jit()
     t0 = time.perf_counter()
     genes, done, evaluations, history = _search(

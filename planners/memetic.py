@@ -37,6 +37,11 @@ The planner users should pick. Design:
   a time limit the number of generations, and so the plan, depends on machine speed.
 - ``seconds`` excludes one-time JIT compilation: the kernels are warmed up once per
   process on a tiny instance before the clock starts.
+- **Constrained states** (precedence pairs pending, or an objective with a sum term such as
+  the authors' ``J = f_m + 0.1 f_s``) run the same scheme with the kernels of
+  :mod:`planners._constrained_kernels`: units (precedence groups or single tasks) move
+  whole, orders stay precedence-feasible, ruin-and-recreate mutations, and every move is
+  judged by ``J``. Unconstrained states never enter them.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ from functools import cache
 
 import numpy as np
 
+from planners import _constrained_kernels as ck
 from planners import _memetic_kernels as mk
 from planners.greedy import greedy_flat
 from planners.problem import Plan, PlanningState, ProblemArrays, make_plan, tiny_state
@@ -73,9 +79,11 @@ def _to_matrix(flat: np.ndarray, lengths: np.ndarray, p: int) -> tuple[np.ndarra
 
 
 @cache
-def _warm_up() -> None:
+def _warm_up(constrained: bool = False) -> None:
     """Compile (or load from the numba cache) every kernel once per process on a tiny instance."""
-    _search(tiny_state(), np.random.default_rng(0), population=2, generations=1, time_limit_s=None, warm_start=None)
+    search = ck.search if constrained else _search
+    search(tiny_state(constrained), np.random.default_rng(0), population=2, generations=1, time_limit_s=None,
+           warm_start=None)
 
 
 def _search(state: PlanningState, rng: np.random.Generator, *, population: int, generations: int,
@@ -152,11 +160,12 @@ def plan_memetic(state: PlanningState, *, seed: int | np.random.Generator = 0, p
     if time_limit_s is not None and not float(time_limit_s) > 0:
         raise ValueError(f"time_limit_s: expected a positive number or None, got {time_limit_s!r}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    _warm_up()
+    search = ck.search if state.constrained else _search
+    _warm_up(state.constrained)
     t0 = time.perf_counter()
-    flat, lengths, done, evaluations, history = _search(state, rng, population=int(population),
-                                                        generations=int(generations), time_limit_s=time_limit_s,
-                                                        warm_start=warm_start)
+    flat, lengths, done, evaluations, history = search(state, rng, population=int(population),
+                                                       generations=int(generations), time_limit_s=time_limit_s,
+                                                       warm_start=warm_start)
     seconds = time.perf_counter() - t0
     return make_plan(state, state.from_flat(flat, lengths), "memetic", seconds=seconds, generations=done,
                      population=int(population), evaluations=evaluations, history=history)

@@ -12,6 +12,14 @@ Model (one OR-Tools vehicle per robot, ``pywrapcp`` routing library):
   with a global span cost (max end cumul - min start cumul; the start cumuls are fixed, so
   this is the makespan up to a constant) weighted ``SPAN_WEIGHT`` times the arc costs
   (vehicle-specific travel times, the tie-breaker).
+- Objectives with a sum term (``objective_weights = (w_max, w_sum)``, e.g. the authors'
+  ``(1, 0.1)``): the arc costs are the transits (travel time + durations), whose sum over a
+  route is its finish time minus its ready offset, so span coefficient ``w_max / w_sum``
+  (rounded, at least 1) and arc coefficient 1 give ``J / w_sum`` up to constants (10 : 1
+  for the authors' weights).
+- Precedence: for each pending pair ``(i, j)``, ``VehicleVar(i) == VehicleVar(j)`` (same
+  vehicle) and ``CumulVar(i) <= CumulVar(j)`` of the time dimension (``i`` first; the
+  transits include the task durations, so ``j``'s cumul is later unless both legs are 0).
 - Capabilities: ``routing.VehicleVar(index).RemoveValues(forbidden)`` per task
   (``SetAllowedVehiclesForIndex`` raises TypeError in the ortools 9.15 Python wrapper);
   failed robots are forbidden from every task, so they keep empty routes.
@@ -99,7 +107,16 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
     time_dim = routing.GetDimensionOrDie("time")
     for a in range(m):
         time_dim.CumulVar(routing.Start(a)).SetValue(int(np.rint(arr.ready[a] * scale)))
-    time_dim.SetGlobalSpanCostCoefficient(SPAN_WEIGHT)
+    w_max, w_sum = state.scenario.objective_weights
+    if w_sum:  # span : arc = w_max : w_sum; the arc costs then sum to the routes' times
+        time_dim.SetGlobalSpanCostCoefficient(max(1, int(round(w_max / w_sum))) if w_max else 0)
+    else:
+        time_dim.SetGlobalSpanCostCoefficient(SPAN_WEIGHT)
+    solver = routing.solver()
+    for i, j in state.precedence.pairs.tolist():
+        ni, nj = manager.NodeToIndex(i), manager.NodeToIndex(j)
+        solver.Add(routing.VehicleVar(ni) == routing.VehicleVar(nj))
+        solver.Add(time_dim.CumulVar(ni) <= time_dim.CumulVar(nj))
     for j in range(p):
         forbidden = [a for a in range(m) if not arr.capable[a, j]]
         if forbidden:
@@ -128,6 +145,6 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
             routes.append(np.array(route, dtype=np.int64))
     seconds = time.perf_counter() - t0
     plan = make_plan(state, routes, "ortools", seconds=seconds)
-    if warm_start is not None and state.makespan(warm_start) < plan.makespan_s:
+    if warm_start is not None and state.objective(warm_start) < plan.objective_s:
         return make_plan(state, warm_start, "ortools", seconds=seconds)
     return plan

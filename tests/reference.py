@@ -86,7 +86,8 @@ def _best_routes(state: PlanningState, robot: int, tasks: list[int], pairs=()) -
     # path[mask][last] = (time, order) of the best path through mask ending at last (excluding end leg)
     path: dict[tuple[int, int], tuple[float, tuple[int, ...]]] = {}
     for i in range(k):
-        path[(1 << i, i)] = (ready + _dist(start, pos[i]) / speed + dur[i], (tasks[i],))
+        if not any(j == tasks[i] for _, j in pairs):  # a task with a predecessor cannot come first
+            path[(1 << i, i)] = (ready + _dist(start, pos[i]) / speed + dur[i], (tasks[i],))
     for mask in range(1, 1 << k):
         for last in range(k):
             if (mask, last) not in path:
@@ -190,12 +191,17 @@ def all_feasible_plans(state: PlanningState):
 
 
 def random_state(rng: np.random.Generator, n_tasks: int, n_agents: int, n_capabilities: int,
-                 route_end: str = "open", replan: bool = False) -> PlanningState:
-    """A small random (re-)planning state: with ``replan`` some robots failed, moved and busy."""
+                 route_end: str = "open", replan: bool = False, precedence_pairs: int = 0,
+                 objective_weights=(1.0, 0.0)) -> PlanningState:
+    """A small random (re-)planning state: with ``replan`` some robots failed, moved and busy;
+    ``precedence_pairs`` chain pairs (fewer when the capabilities do not allow them)."""
     from glocal_env.scenario import generate_scenario
 
     n_capabilities = min(n_capabilities, 2 * n_agents)
-    sc = generate_scenario(n_tasks, n_agents, n_capabilities, seed=rng, area_m=1000.0, min_holders=1)
+    sc = generate_scenario(n_tasks, n_agents, n_capabilities, seed=rng, area_m=1000.0, min_holders=1,
+                           objective_weights=objective_weights)
+    if precedence_pairs:
+        sc = sc.with_(precedence=_chain_pairs(rng, sc, min(precedence_pairs, max(n_tasks - 1, 0))))
     if route_end == "nearest_depot":
         sc = type(sc)(**{**sc.to_arrays(), "depot_position_m": rng.uniform(0, 1000, size=(2, 2))})
     sc = sc.with_route_end(route_end)
@@ -207,6 +213,67 @@ def random_state(rng: np.random.Generator, n_tasks: int, n_agents: int, n_capabi
         alive[victim] = False
         if not sc.agent_capabilities[alive].any(axis=0)[sc.task_required_capability].all():
             alive[victim] = True
+    if sc.has_precedence and n_agents > 1 and not alive.all():  # the victim may leave a chain without a doer
+        live = sc.agent_capabilities[alive]
+        if not all(live[:, np.unique(sc.task_required_capability[g])].all(axis=1).any() for g in sc.precedence_groups()):
+            alive[:] = True
     keep = np.flatnonzero(rng.random(n_tasks) < 0.7)
     return PlanningState(sc, keep, rng.uniform(0, 1000, size=(n_agents, 2)),
                          rng.uniform(0, 500, size=n_agents).round(), alive)
+
+
+def _chain_pairs(rng: np.random.Generator, sc, k: int) -> np.ndarray:
+    """Up to ``k`` pairs joining tasks into chains some robot can do alone (plain rejection sampling)."""
+    nxt: dict[int, int] = {}
+    prv: dict[int, int] = {}
+    for _ in range(20 * k):
+        if len(nxt) == k:
+            break
+        i, j = (int(x) for x in rng.integers(0, sc.n_tasks, size=2))
+        if i == j or i in nxt or j in prv:
+            continue
+        head = i
+        while head in prv:
+            head = prv[head]
+        chain = [head]
+        while chain[-1] in nxt:
+            chain.append(nxt[chain[-1]])
+        tail = [j]
+        while tail[-1] in nxt:
+            tail.append(nxt[tail[-1]])
+        if set(chain) & set(tail):
+            continue
+        need = np.unique(sc.task_required_capability[chain + tail])
+        if sc.agent_capabilities[:, need].all(axis=1).any():
+            nxt[i], prv[j] = j, i
+    return np.array(sorted(nxt.items()), dtype=np.int64).reshape(-1, 2)
+
+
+def random_feasible_plan(state: PlanningState, rng: np.random.Generator) -> list[list[int]]:
+    """A uniformly shuffled feasible plan: each precedence group to one capable live robot, in a random
+    precedence-respecting order; other tasks to random capable live robots; random interleaving."""
+    sc = state.scenario
+    pending = {int(t) for t in state.task_ids}
+    pairs = _pending_pairs(state)
+    linked: dict[int, set[int]] = {}
+    for i, j in pairs:  # connected components by repeated merging (tiny inputs)
+        group = linked.get(i, {i}) | linked.get(j, {j})
+        for t in group:
+            linked[t] = group
+    units = {frozenset(g) for g in linked.values()} | {frozenset([t]) for t in pending if t not in linked}
+    routes: list[list[int]] = [[] for _ in range(sc.n_agents)]
+    for unit in sorted(units, key=min):
+        need = np.unique(sc.task_required_capability[sorted(unit)])
+        ok = np.flatnonzero(state.agent_alive & sc.agent_capabilities[:, need].all(axis=1))
+        routes[int(rng.choice(ok))].extend(sorted(unit))
+    for a, r in enumerate(routes):  # random topological order per route
+        order = list(rng.permutation(r)) if r else []
+        placed: list[int] = []
+        while order:
+            for t in order:
+                if all(i in placed or i not in r for i, j in pairs if j == t):
+                    placed.append(int(t))
+                    order.remove(t)
+                    break
+        routes[a] = placed
+    return routes

@@ -10,7 +10,16 @@ from hypothesis import strategies as st
 from glocal_env.scenario import generate_scenario
 from planners import PlannerConfig, PlanningState, plan
 from planners.problem import check_routes
-from tests.reference import all_feasible_plans, exact_min_max, naive_finish_times, random_state
+from tests.reference import (
+    all_feasible_plans,
+    exact_min_max,
+    exact_objective,
+    naive_finish_times,
+    naive_objective,
+    naive_precedence_ok,
+    random_feasible_plan,
+    random_state,
+)
 
 ROUTE_ENDS = ("open", "start", "nearest_depot")
 
@@ -118,3 +127,63 @@ def test_planner_config_validation():
         PlannerConfig("ga", time_limit_s=-1.0)
     with pytest.raises(TypeError, match="planner"):
         plan(PlanningState.initial(generate_scenario(3, 1, 1, seed=0)), 3)  # type: ignore[arg-type]
+
+
+constrained_states = st.builds(
+    lambda seed, n, m, k, end, replan, pairs, weights: random_state(np.random.default_rng(seed), n, m, k, end, replan,
+                                                                    pairs, weights),
+    st.integers(0, 2**32 - 1), st.integers(0, 12), st.integers(1, 4), st.integers(1, 3),
+    st.sampled_from(ROUTE_ENDS), st.booleans(), st.integers(0, 6), st.sampled_from([(1.0, 0.0), (1.0, 0.1), (0.0, 1.0)]),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(constrained_states, st.integers(0, 2**32 - 1))
+def test_objective_and_precedence_check_equal_naive(state, seed):
+    rng = np.random.default_rng(seed)
+    routes = random_feasible_plan(state, rng)
+    assert naive_precedence_ok(state, routes)
+    check_routes(state, routes)
+    assert state.objective(routes) == pytest.approx(naive_objective(state, routes), rel=1e-12, abs=1e-9)
+    for i, j in state.precedence.pairs.tolist():  # break each pending pair both ways: named errors
+        ti, tj = int(state.task_ids[i]), int(state.task_ids[j])
+        a = next(a for a, r in enumerate(routes) if ti in r)
+        swapped = [[tj if t == ti else ti if t == tj else t for t in r] for r in routes]
+        with pytest.raises(ValueError, match=rf"precedence \({ti}, {tj}\)|precedence \(\d+, \d+\)"):
+            check_routes(state, swapped)
+        others = [b for b in range(len(routes)) if b != a and state.agent_alive[b]
+                  and state.scenario.agent_capabilities[b, state.scenario.task_required_capability[tj]]]
+        if others:
+            split = [[t for t in r if t != tj] for r in routes]
+            split[others[0]].append(tj)
+            with pytest.raises(ValueError, match=r"precedence .*must go to one robot|precedence .*comes before"):
+                check_routes(state, split)
+
+
+@settings(max_examples=40, deadline=None)
+@given(constrained_states)
+def test_greedy_respects_precedence_and_scores_the_objective(state):
+    result = plan(state, "greedy")
+    assert_feasible(state, result.routes)
+    assert naive_precedence_ok(state, result.routes)
+    assert result.objective_s == pytest.approx(naive_objective(state, result.routes))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_exact_objective_matches_enumeration(seed):
+    rng = np.random.default_rng(seed)
+    state = random_state(rng, 5, 2 + seed % 2, 2, ROUTE_ENDS[seed % 3], replan=seed % 2 == 1, precedence_pairs=2,
+                         objective_weights=(1.0, 0.1) if seed % 2 else (1.0, 0.0))
+    best = min(naive_objective(state, r) for r in all_feasible_plans(state) if naive_precedence_ok(state, r))
+    value, routes = exact_objective(state)
+    assert value == pytest.approx(best) and naive_precedence_ok(state, routes)
+    assert naive_objective(state, routes) == pytest.approx(value)
+
+
+def test_unused_robot_at_its_start_costs_nothing_even_with_depots():
+    sc = generate_scenario(4, 3, 1, seed=1).with_(route_end="nearest_depot", depot_position_m=[[0.0, 0.0]])
+    state = PlanningState.initial(sc)
+    routes = [[0, 1, 2, 3], [], []]
+    assert state.finish_times(routes)[1:].tolist() == [0.0, 0.0]
+    moved = PlanningState(sc, [0], sc.agent_start_m + 1.0, np.zeros(3), np.ones(3, bool))
+    assert (moved.finish_times([[0], [], []])[1:] > 0).all()  # anywhere else it still goes to a depot

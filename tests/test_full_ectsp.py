@@ -1,0 +1,125 @@
+"""The full ECTSP (precedence + the authors' objective) in every planner: exact optima, operator invariants,
+the authors' published optima of instances 0 and 1."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from planners import PlannerConfig, plan
+from planners import _constrained_kernels as ck
+from planners.problem import PlanningState
+from tests.reference import exact_objective, naive_finish_times, naive_objective, naive_precedence_ok, random_state
+
+WEIGHTS = [(1.0, 0.0), (1.0, 0.1), (0.2, 1.0)]
+ROUTE_ENDS = ["open", "start", "nearest_depot"]
+
+
+def assert_plan_ok(state: PlanningState, routes, objective_s: float) -> None:
+    """Independent check: every pending task once, capable live robots, pending pairs together and in order,
+    and the reported objective equals the plain-Python one."""
+    sc = state.scenario
+    assert sorted(int(t) for r in routes for t in r) == sorted(int(t) for t in state.task_ids)
+    for a, r in enumerate(routes):
+        for t in r:
+            assert state.agent_alive[a] and sc.agent_capabilities[a, sc.task_required_capability[t]]
+    assert naive_precedence_ok(state, routes)
+    assert objective_s == pytest.approx(naive_objective(state, routes), rel=1e-9, abs=1e-9)
+
+
+states = st.builds(
+    lambda seed, n, m, k, end, replan, pairs, w: random_state(np.random.default_rng(seed), n, m, k, end, replan, pairs, w),
+    st.integers(0, 2**32 - 1), st.integers(0, 14), st.integers(1, 4), st.integers(1, 3), st.sampled_from(ROUTE_ENDS),
+    st.booleans(), st.integers(0, 7), st.sampled_from(WEIGHTS),
+)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_memetic_finds_the_exact_optimum_with_precedence(seed):
+    rng = np.random.default_rng(100 + seed)
+    state = random_state(rng, 7, 2 + seed % 2, 2, ROUTE_ENDS[seed % 3], replan=seed % 4 == 3, precedence_pairs=3,
+                         objective_weights=WEIGHTS[seed % 3])
+    best, _ = exact_objective(state)
+    result = plan(state, PlannerConfig("memetic", population=6, generations=10), seed=seed)
+    assert_plan_ok(state, result.routes, result.objective_s)
+    assert result.objective_s == pytest.approx(best, rel=1e-9)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(states, st.integers(0, 2**16))
+def test_memetic_and_greedy_plans_are_feasible(state, seed):
+    for name in ("greedy", "memetic"):
+        result = plan(state, PlannerConfig(name, population=3, generations=3), seed=seed)
+        assert_plan_ok(state, result.routes, result.objective_s)
+        assert np.allclose(result.finish_times_s[state.agent_alive],
+                           np.asarray(naive_finish_times(state, result.routes))[state.agent_alive])
+
+
+def _kernel_inputs(state: PlanningState):
+    arr, prec = state.arrays, state.precedence
+    pb = (arr.dist_tt, arr.dist_from_start, arr.dist_to_end, arr.empty_cost, arr.speed, arr.duration, arr.ready,
+          arr.capable)
+    pc = (prec.group_of, prec.group_start, prec.group_members, prec.pred_start, prec.pred_list, prec.succ_start,
+          prec.succ_list)
+    m, p = arr.capable.shape
+    return pb, pc, m, p
+
+
+def _routes(state, routes, lens):
+    return state.from_flat(np.concatenate([routes[a, :lens[a]] for a in range(len(lens))]).astype(np.int64), lens)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(states, st.integers(0, 2**16), st.integers(0, 3))
+def test_each_mutation_and_the_local_search_keep_feasibility(state, seed, kind):
+    pb, pc, m, p = _kernel_inputs(state)
+    w_max, w_sum = state.scenario.objective_weights
+    alive = state.agent_alive
+    routes = np.zeros((m, p + 1), np.int64)
+    lens = np.zeros(m, np.int64)
+    finish = np.zeros(m)
+    units = np.zeros(p + 1, np.int64)
+    buf, buf2 = np.zeros(p + 1, np.int64), np.zeros(p + 1, np.int64)
+    where = np.full(max(p, 1), -1, np.int64)
+    np.random.seed(seed)  # numba's generator, seeded through numba
+    ck.init_population(seed, routes[None], lens[None], finish[None], np.zeros(1), 0, pb, pc, alive, w_max, w_sum,
+                       units, buf, buf2, where)
+    plan_routes = _routes(state, routes, lens)
+    assert_plan_ok(state, plan_routes, state.objective(plan_routes))
+    near = np.ascontiguousarray(np.argsort(pb[0], axis=1)[:, 1:4]) if p > 1 else np.zeros((p, 0), np.int64)
+    ck.mutate(kind, routes, lens, finish, pb, pc, alive, w_max, w_sum, near, max(3, p // 4),
+              np.zeros(max(p, 1), bool), np.zeros(max(p + 1, 64), np.int64), units, buf)
+    plan_routes = _routes(state, routes, lens)
+    assert_plan_ok(state, plan_routes, state.objective(plan_routes))
+    assert np.allclose(finish[alive], np.asarray(naive_finish_times(state, plan_routes))[alive])
+    before = state.objective(plan_routes)
+    j = ck.local_search(routes, lens, finish, pb, pc, alive, w_max, w_sum, buf, buf2, where)
+    plan_routes = _routes(state, routes, lens)
+    assert_plan_ok(state, plan_routes, j)
+    assert j <= before + 1e-9 * (1 + before)
+
+
+def test_constrained_memetic_is_deterministic_and_never_worse_than_a_warm_start():
+    state = random_state(np.random.default_rng(5), 30, 4, 2, "nearest_depot", precedence_pairs=8,
+                         objective_weights=(1.0, 0.1))
+    a = plan(state, PlannerConfig("memetic", population=4, generations=4), seed=3)
+    b = plan(state, PlannerConfig("memetic", population=4, generations=4), seed=3)
+    assert [r.tolist() for r in a.routes] == [r.tolist() for r in b.routes]
+    for population in (1, 2):
+        again = plan(state, PlannerConfig("memetic", population=population, generations=1), seed=9,
+                     warm_start=a.routes)
+        assert again.objective_s <= a.objective_s + 1e-9
+    assert plan(state, "greedy").objective_s >= a.objective_s - 1e-9
+
+
+@pytest.mark.parametrize(("k", "authors"), [(0, 79094.9), (1, 98128.7)])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_memetic_reaches_the_authors_optimum_of_instances_0_and_1(shared_benchmarks, k, authors, seed):
+    from glocal_env.scenario_io import read_ectsp
+
+    state = PlanningState.initial(read_ectsp(shared_benchmarks / "ectsp" / f"instance_{k}", full=True))
+    result = plan(state, "memetic", seed=seed)
+    assert_plan_ok(state, result.routes, result.objective_s)
+    assert abs(result.objective_s - authors) <= 1.0  # the authors' rounding: +-1
