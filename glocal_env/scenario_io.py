@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import os
+import re
 from pathlib import Path
 from typing import Any
 

@@ -24,7 +24,14 @@ import numpy as np
 from numba import njit
 
 from planners import _kernels
-from planners.problem import Plan, PlanningState, PrecedenceArrays, ProblemArrays, make_plan, tiny_state
+from planners.problem import (
+    Plan,
+    PlanningState,
+    PrecedenceArrays,
+    ProblemArrays,
+    make_plan,
+    tiny_state,
+)
 
 
 @njit(cache=True)

@@ -11,7 +11,13 @@ from hypothesis import strategies as st
 from planners import PlannerConfig, plan
 from planners import _constrained_kernels as ck
 from planners.problem import PlanningState
-from tests.reference import exact_objective, naive_finish_times, naive_objective, naive_precedence_ok, random_state
+from tests.reference import (
+    exact_objective,
+    naive_finish_times,
+    naive_objective,
+    naive_precedence_ok,
+    random_state,
+)
 
 WEIGHTS = [(1.0, 0.0), (1.0, 0.1), (0.2, 1.0)]
 ROUTE_ENDS = ["open", "start", "nearest_depot"]
