@@ -77,7 +77,7 @@ def planning_state(state: MissionState, static: dynamics.Static) -> tuple[Planni
     not in them, so they are a plan only when the pool is empty).
     """
     m = state.n_agents
-    ready = np.where(state.agent_in_service, state.agent_service_left_s, 0.0)
+    ready = np.where(state.agent_in_service, state.agent_service_left_s, 0.0) + dynamics.stop_left_s(state)
     routes = tuple(state.route(a)[1:] if state.agent_in_service[a] else state.route(a) for a in range(m))
     tasks = np.array([j for r in routes for j in r.tolist()] + list(state.pool), np.int64)
     ps = PlanningState(static.scenario, tasks, state.agent_position_m.copy(), ready, state.agent_alive.copy())

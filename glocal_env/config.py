@@ -83,11 +83,16 @@ class MissionConfig:
     Attributes:
         n_tasks, n_agents, n_capabilities: size of generated scenarios; taken from
             ``scenario`` when one is given.
-        n_failures: robots that fail during the mission (< n_agents).
+        n_failures: robots that fail for good during the mission (< n_agents): the shorthand for
+            one ``full`` disturbance spec placed before ``disturbances``. ``None`` (default) = 1
+            without ``disturbances``, else 0.
+        disturbances: further :class:`~glocal_env.disturbances.DisturbanceSpec` (or their CLI
+            strings, e.g. ``"partial:2"``): partial failures, temporary stops, new tasks
+            (:mod:`glocal_env.disturbances`). :attr:`disturbance_specs` is the full list.
         min_holders: generated scenarios give every capability at least this many robots
             (:func:`~glocal_env.scenario.generate_scenario`; ignored with a fixed
-            ``scenario``). ``None`` (default) = ``max(2, n_failures + 1)``, so that after any
-            ``n_failures - 1`` failures every capability still has two live holders and every
+            ``scenario``). ``None`` (default) = ``max(2, f + 1)``, f the full and partial
+            failures of :attr:`disturbance_specs`, so that after any ``f - 1`` failures every capability still has two live holders and every
             executing robot qualifies as the next victim: every failure is injected, as in
             the paper, unless no robot is executing. That value is capped at the most the
             generator can give (``n_agents * min(2, n_capabilities) // n_capabilities``, robots
@@ -122,7 +127,8 @@ class MissionConfig:
     n_tasks: int = 50
     n_agents: int = 10
     n_capabilities: int = 3
-    n_failures: int = 1
+    n_failures: int | None = None
+    disturbances: tuple = ()
     min_holders: int | None = None
     scenario: Scenario | None = None
     planner: PlannerConfig | str = PlannerConfig("ga")
@@ -152,11 +158,19 @@ class MissionConfig:
         _check_int("n_tasks", self.n_tasks, 0)
         _check_int("n_agents", self.n_agents, 1)
         _check_int("n_capabilities", self.n_capabilities, 1)
+        from glocal_env.disturbances import as_specs
+
+        put("disturbances", as_specs(self.disturbances))
+        if self.n_failures is None:
+            put("n_failures", 0 if self.disturbances else 1)
         _check_int("n_failures", self.n_failures, 0)
         if self.min_holders is not None:
             _check_int("min_holders", self.min_holders, 1)
         if self.n_failures >= self.n_agents:
             raise ValueError(f"n_failures: must be < n_agents ({self.n_agents}), got {self.n_failures}")
+        full = self.count("full")
+        if full >= self.n_agents:
+            raise ValueError(f"disturbances: {full} full failures (with n_failures) must be < n_agents ({self.n_agents})")
         put("planner", as_config(self.planner))
         _check_float("planner_latency_s", self.planner_latency_s, 0.0)
         if self.insertion not in INSERTIONS:
@@ -187,6 +201,32 @@ class MissionConfig:
             _check_float("reward_scale_s", self.reward_scale_s, 0.0, strict=True)
         if self.replan not in REPLAN_MODES:
             raise ValueError(f"replan: expected one of {REPLAN_MODES}, got {self.replan!r}")
+        if self.scenario is not None:
+            for i, spec in enumerate(self.disturbances):
+                try:
+                    spec.model.check(self.scenario, self, fixed=True)
+                except ValueError as exc:
+                    raise ValueError(f"disturbances[{i}].{exc}") from None
+
+    def _shorthand(self) -> Any:
+        from glocal_env.disturbances import DisturbanceSpec
+
+        return DisturbanceSpec("full", self.n_failures) if self.n_failures else None
+
+    @property
+    def disturbance_specs(self) -> tuple:
+        """Every :class:`~glocal_env.disturbances.DisturbanceSpec`: ``full`` x ``n_failures`` (if > 0) first."""
+        short = self._shorthand()
+        return ((short,) if short is not None else ()) + tuple(self.disturbances)
+
+    def count(self, kind: str) -> int:
+        """Disturbances of ``kind`` the mission draws (all specs, ``n_failures`` included for ``full``)."""
+        return sum(s.count for s in self.disturbance_specs if s.kind == kind)
+
+    @property
+    def max_tasks(self) -> int:
+        """Tasks a mission can hold: ``n_tasks`` plus every ``new_tasks`` disturbance (the env's table size)."""
+        return self.n_tasks + self.count("new_tasks")
 
     @property
     def holders_per_capability(self) -> int:
@@ -195,7 +235,7 @@ class MissionConfig:
             return self.min_holders
         k = self.n_capabilities
         most = self.n_agents * min(_GENERATED_CAPABILITIES_PER_AGENT, k) // k
-        return min(max(2, self.n_failures + 1), max(2, most))
+        return min(max(2, self.count("full") + self.count("partial") + 1), max(2, most))
 
     def with_(self, **changes: Any) -> MissionConfig:
         """A validated copy with some fields changed."""

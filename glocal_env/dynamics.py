@@ -83,6 +83,9 @@ def initial_state(static: Static, routes: tuple[np.ndarray, ...], finish_s: np.n
         task_done=np.zeros(n, bool),
         task_done_s=np.full(n, np.nan),
         task_done_by=np.full(n, -1, np.int64),
+        agent_capabilities=sc.agent_capabilities.copy(),
+        agent_stopped_until_s=np.full(m, np.nan),
+        task_released=np.ones(n, bool),
     )
     set_routes(state, routes, 0.0, finish_s)
     return state
@@ -120,8 +123,13 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
     """
     pos_t, dur, speed = static.task_xy, static.task_duration, static.speed
     done: list[tuple[float, int, int]] = []
+    stops = state.agent_stopped_until_s
+    resumed = {a: float(stops[a]) for a in np.flatnonzero(stops <= t_end_s).tolist()}  # NaN compares False
+    stops[list(resumed)] = math.nan
     for a in np.flatnonzero(state.agent_alive & (state.route_len > 0)).tolist():
-        t = state.time_s
+        if stops[a] > t_end_s:
+            continue  # stopped beyond t_end: stays where it is
+        t = max(state.time_s, resumed.get(a, state.time_s))
         x, y = state.agent_position_m[a].tolist()
         in_service = bool(state.agent_in_service[a])
         left = float(state.agent_service_left_s[a])
@@ -156,13 +164,18 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
         state.agent_in_service[a] = in_service
         state.agent_service_left_s[a] = left
     done.sort()
+    events = []
     for t_done, a, j in done:
         state.completions.append((j, a, t_done))
         if not state.task_done[j]:
             state.task_done[j] = True
             state.task_done_s[j] = t_done
             state.task_done_by[j] = a
-        state.events.append((t_done, "complete", {"task": j, "robot": a}))
+        events.append((t_done, "complete", {"task": j, "robot": a}))
+    if resumed:
+        events += [(t, "resume", {"robot": a}) for a, t in sorted(resumed.items())]
+        events.sort(key=lambda e: e[0])
+    state.events += events
     state.time_s = max(state.time_s, t_end_s)
     return done
 
@@ -170,15 +183,29 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
 def next_completion_s(state: MissionState, static: Static) -> float:
     """Time of the next task completion of any live robot [s] (inf if none)."""
     best = math.inf
+    stops = state.agent_stopped_until_s
     for a in np.flatnonzero(state.agent_alive & (state.route_len > 0)).tolist():
         j = int(state.route_table[a, 0])
+        t0 = state.time_s if not stops[a] > state.time_s else float(stops[a])
         if state.agent_in_service[a]:
-            t = state.time_s + float(state.agent_service_left_s[a])
+            t = t0 + float(state.agent_service_left_s[a])
         else:
             (tx, ty), (x, y) = static.task_xy[j], state.agent_position_m[a].tolist()
-            t = state.time_s + math.hypot(tx - x, ty - y) / static.speed[a] + static.task_duration[j]
+            t = t0 + math.hypot(tx - x, ty - y) / static.speed[a] + static.task_duration[j]
         best = min(best, t)
     return best
+
+
+def next_resume_s(state: MissionState) -> float:
+    """End of the earliest temporary stop still running [s] (inf if none)."""
+    live = state.agent_stopped_until_s[state.agent_alive & (state.agent_stopped_until_s > state.time_s)]
+    return float(live.min()) if live.size else math.inf
+
+
+def stop_left_s(state: MissionState) -> np.ndarray:
+    """(m,) remaining temporary stop of each robot [s] (0 when not stopped)."""
+    left = state.agent_stopped_until_s - state.time_s
+    return np.where(left > 0, left, 0.0)
 
 
 def believed_done(state: MissionState, horizon_s: float) -> np.ndarray:
@@ -205,7 +232,7 @@ def failure_time_s(config: MissionConfig, t_rp_s: float, duration_s: float, u: f
 
 def victim_candidates(state: MissionState, static: Static, unfinished: np.ndarray) -> np.ndarray:
     """(m,) bool: executing robots whose failure leaves every ``unfinished`` task a capable live robot."""
-    caps = static.scenario.agent_capabilities
+    caps = state.agent_capabilities
     need = np.zeros(caps.shape[1], bool)
     need[static.scenario.task_required_capability[unfinished]] = True
     holders = caps[state.agent_alive].sum(axis=0)
@@ -268,8 +295,8 @@ def tally_bids(bids, eligible):
 
 
 @njit(cache=True)
-def _bid_views(j, pos, in_service, service_left, route_table, route_len, task_pos, dist_tt, dist_to_end, speed,
-               duration, start_pos, depots, route_end_code, append):
+def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, dist_tt, dist_to_end,
+               speed, duration, start_pos, depots, route_end_code, append):
     m = pos.shape[0]
     n = task_pos.shape[0]
     # the kernels read dist_from[a, t] only for t = j and t = the first task of a's committed route
@@ -289,8 +316,9 @@ def _bid_views(j, pos, in_service, service_left, route_table, route_len, task_po
             for q in range(depots.shape[0]):
                 best = min(best, np.hypot(depots[q, 0] - pos[a, 0], depots[q, 1] - pos[a, 1]))
             empty_cost[a] = best
+        ready[a] = stop_left[a]
         if in_service[a]:
-            ready[a] = service_left[a]
+            ready[a] += service_left[a]
     base = np.empty(m)
     after = np.empty(m)
     at = np.empty(m, np.int64)
@@ -311,6 +339,9 @@ def _bid_views(j, pos, in_service, service_left, route_table, route_len, task_po
         d = dist_from[a, j]
         for k in range(route_len[a]):
             d = min(d, dist_tt[route_table[a, k], j])
+            if route_table[a, k] == j:  # a holds j already (a temporary stop): keeping it costs nothing
+                after[a], at[a], d = base[a], k, 0.0
+                break
         near[a] = d
     return base, after, at, near
 
@@ -337,8 +368,8 @@ def bid_views(state: MissionState, static: Static, task: int, insertion: str) ->
     """Evaluate, for every robot, task ``task``'s insertion into its remaining route (one numba call)."""
     sc = static.scenario
     base, after, at, near = _bid_views(
-        task, state.agent_position_m, state.agent_in_service, state.agent_service_left_s, state.route_table,
-        state.route_len, sc.task_position_m, static.dist_tt, static.dist_to_end, sc.agent_speed_mps,
+        task, state.agent_position_m, state.agent_in_service, state.agent_service_left_s, stop_left_s(state),
+        state.route_table, state.route_len, sc.task_position_m, static.dist_tt, static.dist_to_end, sc.agent_speed_mps,
         sc.task_duration_s, sc.agent_start_m, sc.depot_position_m, static.route_end_code, insertion == "append")
     return BidViews(task, base, after, at, near)
 
@@ -352,6 +383,45 @@ def insert_task(state: MissionState, views: BidViews, robot: int) -> None:
     row[at] = views.task
     state.route_len[robot] = n_route + 1
     state.agent_finish_s[robot] = state.time_s + float(views.finish_after_rel_s[robot])
+
+
+def holds(state: MissionState, robot: int, task: int) -> bool:
+    """Whether ``task`` is in ``robot``'s remaining route."""
+    return bool((state.route_table[robot, : state.route_len[robot]] == task).any())
+
+
+def remove_tasks(state: MissionState, static: Static, robot: int, tasks: object) -> None:
+    """Take ``tasks`` out of ``robot``'s route (progress of one in execution is lost); update its planned finish."""
+    n_route = int(state.route_len[robot])
+    row = state.route_table[robot]
+    drop = np.isin(row[:n_route], np.asarray(tasks, np.int64))
+    if not drop.any():
+        return
+    if state.agent_in_service[robot] and drop[0]:
+        state.agent_in_service[robot] = False
+        state.agent_service_left_s[robot] = 0.0
+    keep = row[:n_route][~drop].copy()
+    row[: keep.size] = keep
+    state.route_len[robot] = keep.size
+    base, _, _, _ = _bid_views(
+        0, state.agent_position_m, state.agent_in_service, state.agent_service_left_s, stop_left_s(state),
+        state.route_table, state.route_len, static.scenario.task_position_m, static.dist_tt, static.dist_to_end,
+        static.scenario.agent_speed_mps, static.scenario.task_duration_s, static.scenario.agent_start_m,
+        static.scenario.depot_position_m, static.route_end_code, False)
+    state.agent_finish_s[robot] = state.time_s + float(base[robot])
+
+
+def stop_robot(state: MissionState, robot: int, stop_s: float) -> None:
+    """Robot ``robot`` stops where it is for ``stop_s`` seconds; its route and its task in execution wait."""
+    state.agent_stopped_until_s[robot] = state.time_s + stop_s
+    if state.route_len[robot] > 0:
+        state.agent_finish_s[robot] += stop_s
+
+
+def lose_capability(state: MissionState, static: Static, capable: np.ndarray, robot: int, capability: int) -> None:
+    """Robot ``robot`` can no longer use ``capability``: updates the state's capabilities and ``capable`` (m, n)."""
+    state.agent_capabilities[robot, capability] = False
+    capable[robot] &= static.scenario.task_required_capability != capability
 
 
 def drop_all_tasks(state: MissionState) -> None:
@@ -370,5 +440,6 @@ def fail_robot(state: MissionState, robot: int) -> np.ndarray:
     state.route_len[robot] = 0
     state.agent_in_service[robot] = False
     state.agent_service_left_s[robot] = 0.0
+    state.agent_stopped_until_s[robot] = math.nan
     state.failures.append((robot, state.time_s))
     return route

@@ -19,8 +19,17 @@ Failed robots terminate on the step during which they fail (a robot failing befo
 first round - reset runs to it - on the first step; its bid there is ignored) and leave
 ``env.agents``; all others terminate when the mission ends. A failed robot's observation
 is all zeros from the moment it fails (so the one ``reset`` or a step returns for it is).
-``infos[agent]`` holds the step's outcome (task, winner, planner_called, counters) and
-the robot's Fig. 1 state; never wall-clock time.
+``infos[agent]`` holds the step's outcome (task, winner, planner_called, counters), the
+robot's Fig. 1 state (``"stopped"`` during a temporary stop) and the disturbance the
+pending round repairs: ``disturbance_kind`` (``full``, ``partial``, ``temporary``,
+``new_tasks``; None when nothing is negotiated), ``disturbed_robot`` (agent name or
+None), ``lost_capability`` and ``new_task`` (-1 when not applicable), and
+``disturbances`` (kind -> injected so far); never wall-clock time.
+
+Disturbances: ``disturbances=[...]`` (:mod:`glocal_env.disturbances`, e.g.
+``["partial:2", "temporary:1"]``). A stopped robot stays in ``env.agents`` and bids
+(for its own tasks too: winning one keeps it). With ``new_tasks`` the task dimension of
+the spaces is ``MissionConfig.max_tasks`` (``n_tasks`` + new tasks), fixed per env.
 
 Config: every :class:`~glocal_env.config.MissionConfig` field as a keyword
 (``planner_latency`` is accepted for ``planner_latency_s``), or ``config=MissionConfig``,
@@ -69,7 +78,7 @@ class GlocalParallelEnv(ParallelEnv):
             self.config = MissionConfig.from_kwargs(**kwargs)
         self.render_mode = render_mode
         self.obs_mode = obs_mode
-        m, n = self.config.n_agents, self.config.n_tasks
+        m, n = self.config.n_agents, self.config.max_tasks
         self.possible_agents = [f"robot_{a}" for a in range(m)]
         self.agent_name_mapping = {name: a for a, name in enumerate(self.possible_agents)}
         self.agents: list[str] = []
@@ -85,6 +94,8 @@ class GlocalParallelEnv(ParallelEnv):
                 "task_mask": spaces.MultiBinary(n),
                 "agents": spaces.Box(np.tile(agents_low, (m, 1)), np.tile(agents_high, (m, 1)), dtype=np.float32),
                 "agent_mask": spaces.MultiBinary(m),
+                "disturbance": spaces.Box(*obs_mod.bounds(obs_mod.DISTURBANCE_COLUMNS + ("lost",) * self.config.n_capabilities, m),
+                                          dtype=np.float32),
             })
         self._obs_spaces = {a: space for a in self.possible_agents}
         self._act_spaces = {a: spaces.Box(-1.0, 1.0, (1,), np.float32) for a in self.possible_agents}
@@ -179,6 +190,11 @@ class GlocalParallelEnv(ParallelEnv):
             "local_repairs": mission.local_repairs,
             "plans_adopted": mission.plans_adopted,
             "failures": len(mission.state.failures),
+            "disturbance_kind": None if r is None else r.kind,
+            "disturbed_robot": None if r is None or r.failed_robot < 0 else self.possible_agents[r.failed_robot],
+            "lost_capability": -1 if r is None else int(r.lost_capability),
+            "new_task": -1 if r is None else int(r.new_task),
+            "disturbances": mission.disturbances_injected,
             "rounds": mission.rounds,
             "time_s": float(mission.state.time_s),
             "done": mission.done,

@@ -1,4 +1,4 @@
-"""Event-driven mission: initial plan, failures (eq. 5), negotiation rounds, re-plans.
+"""Event-driven mission: initial plan, failures (eq. 5) and other disturbances, negotiation rounds, re-plans.
 
 A :class:`Mission` jumps from event to event (plan arrival, failure tick, end) instead
 of ticking; between events robots follow their routes in closed form
@@ -14,6 +14,11 @@ team believes unfinished a capable live robot. If none qualifies, the failure is
 postponed to the first later tick where one does (qualification only changes when a
 completion enters the team's knowledge); if the mission ends first it is not injected
 (``MissionResult.failures_not_injected``).
+
+Other disturbances (:mod:`glocal_env.disturbances`: partial failures, temporary stops,
+new tasks, your own models) are scheduled and injected the same way, one at a time,
+and repaired by the same rounds and re-plans; the tasks they leave without a robot are
+negotiated (a stopped robot bids for its own tasks: winning one means the team waits).
 
 Recovery. The failed robot's tasks the team believes unfinished (those it completed
 after the team's knowledge horizon first, then its remaining route) are negotiated one
@@ -34,7 +39,8 @@ that is adopted on arrival only if shorter (:mod:`glocal_env.background`).
 Seeding: one ``SeedSequence(seed)`` spawns independent streams for the scenario, the
 planner, the failures (pre-drawn uniforms per failure), the replies (one stream per
 failure) and the broadcast losses, so that, e.g., changing the planner leaves the
-failure draws unchanged. Initial plans are cached in-process (LRU) by scenario content,
+failure draws unchanged; a sixth child holds one stream per further disturbance spec
+(:class:`~glocal_env.disturbances.Schedule`). Initial plans are cached in-process (LRU) by scenario content,
 planner config and planner seed, so approaches compared on one mission seed share it.
 """
 
@@ -43,11 +49,13 @@ from __future__ import annotations
 import hashlib
 import math
 from collections import OrderedDict
+from dataclasses import replace
 
 import numpy as np
 
 from glocal_env import background, dynamics
 from glocal_env.config import MissionConfig
+from glocal_env.disturbances import Schedule, World
 from glocal_env.scenario import Scenario, generate_scenario
 from glocal_env.state import MissionResult, MissionState, Round, RoundOutcome
 from planners import Plan, PlannerConfig, PlanningState, plan
@@ -65,15 +73,22 @@ def scenario_digest(scenario: Scenario) -> str:
     return h.hexdigest()
 
 
-def initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int) -> tuple[dynamics.Static, Plan]:
-    """(per-scenario constants, initial plan), cached in-process by content, planner config and seed."""
-    key = (scenario_digest(scenario), planner, int(seed))
+def initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int,
+                 n_released: int | None = None) -> tuple[dynamics.Static, Plan]:
+    """(per-scenario constants, initial plan), cached in-process by content, planner config and seed.
+
+    ``n_released``: plan only tasks ``0 .. n_released - 1`` (the rest are new tasks not yet arrived).
+    """
+    n = scenario.n_tasks if n_released is None else int(n_released)
+    key = (scenario_digest(scenario), planner, int(seed), n)
     hit = _PLAN_CACHE.get(key)
     if hit is not None:
         _PLAN_CACHE.move_to_end(key)
         return hit
     state = PlanningState.initial(scenario)
-    value = (dynamics.Static.build(scenario, state), plan(state, planner, seed=int(seed)))
+    first = state if n == scenario.n_tasks else PlanningState(
+        scenario, np.arange(n), scenario.agent_start_m, np.zeros(scenario.n_agents), np.ones(scenario.n_agents, bool))
+    value = (dynamics.Static.build(scenario, state), plan(first, planner, seed=int(seed)))
     _PLAN_CACHE[key] = value
     while len(_PLAN_CACHE) > _CACHE_SIZE:
         _PLAN_CACHE.popitem(last=False)
@@ -103,32 +118,32 @@ class Mission:
             raise TypeError(f"config: expected a MissionConfig, got {type(config).__name__}")
         self.config = config
         self.seed = _check_seed(seed)
-        s_scen, s_plan, s_fail, s_reply, s_comm = np.random.SeedSequence(self.seed).spawn(5)
+        root = np.random.SeedSequence(self.seed)
+        s_scen, s_plan, s_fail, s_reply, s_comm = root.spawn(5)
         cfg = config
-        self.scenario = cfg.scenario if cfg.scenario is not None else generate_scenario(
+        base = cfg.scenario if cfg.scenario is not None else generate_scenario(
             cfg.n_tasks, cfg.n_agents, cfg.n_capabilities, seed=np.random.default_rng(s_scen),
             min_holders=cfg.holders_per_capability)
+        self._schedule = Schedule(cfg, root, (s_fail, s_reply, s_comm), base, fixed=cfg.scenario is not None)
+        self.scenario = self._schedule.scenario  # with every new task pre-allocated (unreleased)
         plan_seed = int(s_plan.generate_state(1, np.uint64)[0] >> np.uint64(1))
-        self.static, self.initial = initial_plan(self.scenario, cfg.planner, plan_seed)
+        self.static, self.initial = initial_plan(self.scenario, cfg.planner, plan_seed, base.n_tasks)
         self._replan_rng = np.random.default_rng(s_plan.spawn(1)[0])
-        self._fail_u = np.random.default_rng(s_fail).random((cfg.n_failures, 2))
-        self._reply_rngs = [np.random.default_rng(s) for s in s_reply.spawn(cfg.n_failures)]
-        q = cfg.comm_loss_prob
-        self._lost = np.random.default_rng(s_comm).geometric(1.0 - q, size=cfg.n_failures) - 1
         self.state: MissionState = dynamics.initial_state(self.static, self.initial.routes, self.initial.finish_times_s)
+        self.state.task_released[base.n_tasks:] = False
+        self.capable = self.static.capable.copy()  # (m, n) robot can do task now (partial failures remove some)
+        self._plan_scenario = (0, self.scenario)  # (capabilities lost so far, scenario the planner sees)
         self.state.events.append((0.0, "plan", {"planner": self.initial.planner, "makespan_s": self.initial.makespan_s}))
         self.pending: Round | None = None
         self.done = False
         self.last_outcome: RoundOutcome | None = None
         self._views: dynamics.BidViews | None = None
         self._t_rp = 0.0
-        self._fail_next = 0  # index of the next failure to schedule
-        self._t_fail: float | None = None
-        self._failure: dict | None = None  # the failure under repair
+        self._failure: dict | None = None  # the disturbance under repair
         self._queue: list[int] = []
         self._arrival: tuple[float, Plan] | None = None
         self._flight: background.PlanInFlight | None = None  # the background plan in flight
-        self.planner_calls = self.local_repairs = self.failures_not_injected = 0
+        self.planner_calls = self.local_repairs = 0
         self.plans_requested = self.plans_adopted = self.plans_rejected = self.plans_discarded = 0
         self.rounds = self.rounds_failed = 0
         self._schedule_failure()
@@ -137,16 +152,11 @@ class Mission:
     # -- orchestration -------------------------------------------------------------------
 
     def _schedule_failure(self) -> None:
-        i = self._fail_next
-        if i >= self.config.n_failures:
-            self._t_fail = None
-            return
-        duration = max(0.0, self.state.makespan_estimate_s - self._t_rp)
-        self._t_fail = dynamics.failure_time_s(self.config, self._t_rp, duration, float(self._fail_u[i, 0]))
+        self._schedule.reschedule(self._t_rp, max(0.0, self.state.makespan_estimate_s - self._t_rp))
 
     def _run(self) -> None:
         """Advance to the next negotiation round or to the end."""
-        st, cfg = self.state, self.config
+        st = self.state
         while True:
             if self._arrival is not None:
                 t, new_plan = self._arrival
@@ -158,21 +168,21 @@ class Mission:
                 self._t_rp = t
                 self._schedule_failure()
                 continue
-            if self._flight is not None and (self._t_fail is None or self._flight.arrival_s <= self._t_fail):
+            due = self._schedule.next_due()
+            if self._flight is not None and (due is None or self._flight.arrival_s <= due[0]):
                 self._background_arrival()
                 continue
-            if self._t_fail is not None:
-                t_f = self._t_fail
+            if due is not None:
+                t_f, s = max(due[0], st.time_s), due[1]
                 dynamics.advance(st, self.static, min(t_f, max(st.time_s, st.makespan_estimate_s)))
                 if not st.executing().any() and self._flight is not None:  # idle until the plan comes
                     self._background_arrival()
                     continue
-                if not st.executing().any():
-                    self.failures_not_injected += cfg.n_failures - self._fail_next
-                    self._t_fail = None
+                if not st.executing().any():  # the robots have finished: nothing more is injected
+                    self._schedule.drop()
                     continue
                 dynamics.advance(st, self.static, t_f)
-                if self._inject(t_f):
+                if self._inject(t_f, s):
                     return
                 continue
             dynamics.advance(st, self.static, math.inf)
@@ -181,42 +191,78 @@ class Mission:
             self.done = True
             return
 
-    def _inject(self, t_f: float) -> bool:
-        """Try failure ``_fail_next`` at ``t_f``; True if injected (a round is pending), else postponed."""
-        st, cfg, i = self.state, self.config, self._fail_next
-        lag = dynamics.knowledge_lag_s(cfg, int(self._lost[i]))
+    def _inject(self, t_f: float, s: int) -> bool:
+        """Try the next disturbance of spec ``s`` at ``t_f``; True if injected (a round is pending), else postponed."""
+        st, cfg, sched = self.state, self.config, self._schedule
+        if not st.executing().any() and self._flight is None:  # the robots finished on the way to t_f
+            sched.drop()
+            return False
+        k = sched.done[s]
+        lag = dynamics.knowledge_lag_s(cfg, int(sched.lost[s][k]))
         horizon = t_f - lag
-        unfinished = ~dynamics.believed_done(st, horizon)
-        cand = np.flatnonzero(dynamics.victim_candidates(st, self.static, unfinished))
-        if cand.size == 0:
+        needed = ~dynamics.believed_done(st, horizon)
+        unfinished = needed & st.task_released
+        world = World(st, self.static, st.agent_capabilities, needed, unfinished, k, cfg)
+        strike = sched.models[s].strike(world, sched.uniforms[s][k])
+        i = len(st.disturbances)
+        if strike is None:
             late = st.task_done & (st.task_done_s > horizon)
             c = min(float(st.task_done_s[late].min()) if late.any() else math.inf,
-                    dynamics.next_completion_s(st, self.static))
+                    dynamics.next_completion_s(st, self.static), dynamics.next_resume_s(st))
             if not math.isfinite(c):  # nothing left that could change who qualifies
-                self.failures_not_injected += cfg.n_failures - i
-                self._t_fail = None
+                sched.drop(s)
                 return False
             retry = max(t_f + cfg.tick_s, cfg.tick_s * math.ceil((c + lag) / cfg.tick_s - 1e-9))
-            st.events.append((t_f, "skip_failure", {"failure": i, "retry_s": retry}))
-            self._t_fail = retry
+            st.events.append((t_f, "skip_failure", {"failure": i, "kind": sched.specs[s].kind, "retry_s": retry}))
+            sched.due_s[s] = retry
             return False
-        victim = int(cand[min(int(self._fail_u[i, 1] * cand.size), cand.size - 1)])
         if self._flight is not None:  # planned for a team that no longer exists
             self.plans_discarded += 1
             st.events.append((t_f, "background_discard", {"failure": self._flight.failure_index}))
             st.background_plan_until_s = math.nan
             self._flight = None
-        route = dynamics.fail_robot(st, victim)
-        lost = [j for j, a, t in st.completions if a == victim and t > horizon and unfinished[j]]
-        tasks = list(dict.fromkeys(lost + [int(j) for j in route if unfinished[j]]))
-        st.events.append((t_f, "failure", {"robot": victim, "failure": i, "tasks": tuple(tasks)}))
-        self._fail_next += 1
-        self._t_fail = None
-        self._failure = {"index": i, "robot": victim, "time_s": t_f, "unfinished": unfinished}
+        tasks = self._apply(strike, t_f, horizon, unfinished, i)
+        sched.mark_injected(s)
+        self._failure = {"index": i, "robot": strike.robot, "time_s": t_f, "unfinished": unfinished,
+                         "reply_rng": sched.reply_rngs[s][k], "kind": strike.kind,
+                         "lost_capability": strike.lost_capability,
+                         "stop_until_s": t_f + strike.stop_s if strike.stop_s > 0 else math.nan}
         self._queue = tasks
         st.orphaned = tuple(tasks)
         self._next_round()
         return True
+
+    def _apply(self, strike, t_f: float, horizon: float, unfinished: np.ndarray, i: int) -> list[int]:
+        """Apply ``strike``'s effects now; returns the tasks to negotiate (``unfinished`` gains a new task)."""
+        st, a, tasks = self.state, strike.robot, []
+        details = {"robot": a, "lost_capability": strike.lost_capability, "stop_s": float(strike.stop_s),
+                   "task": strike.task}
+        if strike.fail:
+            route = dynamics.fail_robot(st, a)
+            lost = [j for j, b, t in st.completions if b == a and t > horizon and unfinished[j]]
+            tasks = list(dict.fromkeys(lost + [int(j) for j in route if unfinished[j]]))
+            st.events.append((t_f, "failure", {"robot": a, "failure": i, "tasks": tuple(tasks)}))
+        if strike.lost_capability >= 0:
+            c = strike.lost_capability
+            dynamics.lose_capability(st, self.static, self.capable, a, c)
+            route = st.route(a)
+            gone = route[self.scenario.task_required_capability[route] == c]
+            dynamics.remove_tasks(st, self.static, a, gone)
+            tasks += [int(j) for j in gone if unfinished[j] and j not in tasks]
+            st.events.append((t_f, "partial_failure", {"robot": a, "failure": i, "capability": c,
+                                                       "tasks": tuple(tasks)}))
+        if strike.stop_s > 0 and st.agent_alive[a]:
+            dynamics.stop_robot(st, a, strike.stop_s)
+            tasks += [int(j) for j in st.route(a) if unfinished[j] and j not in tasks]
+            st.events.append((t_f, "stop", {"robot": a, "failure": i, "until_s": t_f + strike.stop_s,
+                                            "tasks": tuple(tasks)}))
+        if strike.task >= 0:
+            st.task_released[strike.task] = True
+            unfinished[strike.task] = True
+            tasks.append(strike.task)
+            st.events.append((t_f, "new_task", {"task": strike.task, "failure": i}))
+        st.disturbances.append((t_f, strike.kind, details))
+        return tasks
 
     def _next_round(self) -> None:
         if not self._queue:  # every task found a taker (background: or was pooled)
@@ -234,7 +280,7 @@ class Mission:
             self._run()
             return
         st, f = self.state, self._failure
-        rng = self._reply_rngs[f["index"]]
+        rng = f["reply_rng"]
         live = np.flatnonzero(st.agent_alive)
         initiator = int(live[min(int(rng.random() * live.size), live.size - 1)])
         task = self._queue[0]
@@ -242,7 +288,8 @@ class Mission:
             failure_index=f["index"], failed_robot=f["robot"], task=task, initiator=initiator,
             tasks_left=len(self._queue),
             replies_seen=dynamics.draw_replies_seen(self.config, rng, st.agent_alive, initiator),
-            capable=self.static.capable[:, task] & st.agent_alive, time_s=f["time_s"])
+            capable=self.capable[:, task] & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
+            lost_capability=f["lost_capability"], stop_until_s=f["stop_until_s"])
         self._views = None
 
     def views(self) -> dynamics.BidViews:
@@ -280,8 +327,13 @@ class Mission:
         self.pending = None
         self.last_outcome = outcome
         if views is not None:
-            dynamics.insert_task(st, views, winner)
-            st.events.append((r.time_s, "insert", {"task": r.task, "robot": winner}))
+            if dynamics.holds(st, winner, r.task):  # a stopped robot keeps its task: the team waits for it
+                st.events.append((r.time_s, "keep", {"task": r.task, "robot": winner}))
+            else:
+                if r.failed_robot >= 0 and st.agent_alive[r.failed_robot]:
+                    dynamics.remove_tasks(st, self.static, r.failed_robot, [r.task])
+                dynamics.insert_task(st, views, winner)
+                st.events.append((r.time_s, "insert", {"task": r.task, "robot": winner}))
             self._queue.pop(0)
             st.orphaned = tuple(self._queue)
             self._next_round()
@@ -319,7 +371,7 @@ class Mission:
                                                                  "tasks": 0}))
                 return
         dynamics.advance(st, self.static, flight.arrival_s)
-        if background.arrive(self.state, self.static, flight, self.config.planner, self.config.insertion):
+        if background.arrive(self.state, self.current_static(), flight, self.config.planner, self.config.insertion):
             self.plans_adopted += 1
         else:
             self.plans_rejected += 1
@@ -334,20 +386,43 @@ class Mission:
         st.orphaned = ()
         task_ids = np.flatnonzero(f["unfinished"])
         dynamics.drop_all_tasks(st)
-        state = PlanningState(self.scenario, task_ids, st.agent_position_m, np.zeros(self.scenario.n_agents),
-                              st.agent_alive)
-        new_plan = plan(state, cfg.planner, seed=int(self._replan_rng.integers(2**63)))
         arrival = f["time_s"] + cfg.tick_s * math.ceil(cfg.planner_latency_s / cfg.tick_s - 1e-9)
+        ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - arrival, nan=0.0), 0.0)  # stopped robots
+        state = PlanningState(self.planning_scenario(), task_ids, st.agent_position_m, ready, st.agent_alive)
+        new_plan = plan(state, cfg.planner, seed=int(self._replan_rng.integers(2**63)))
         st.waiting_for_plan_until_s = arrival
         st.events.append((f["time_s"], "replan_request", {"tasks": int(task_ids.size), "arrival_s": arrival}))
         self._arrival = (arrival, new_plan)
         self._failure = None
 
+    def planning_scenario(self) -> Scenario:
+        """The scenario as the planner sees it now: robots hold only the capabilities they have not lost."""
+        lost = int((~self.state.agent_capabilities & self.scenario.agent_capabilities).sum())
+        if lost != self._plan_scenario[0]:
+            self._plan_scenario = (lost, Scenario(**{**self.scenario.to_arrays(),
+                                                     "agent_capabilities": self.state.agent_capabilities.copy()}))
+        return self._plan_scenario[1]
+
+    def current_static(self) -> dynamics.Static:
+        """The per-scenario constants with the capabilities robots hold now (``static`` until one is lost)."""
+        sc = self.planning_scenario()
+        return self.static if sc is self.scenario else replace(self.static, scenario=sc, capable=self.capable.copy())
+
     def believed_unfinished(self) -> np.ndarray:
-        """(n,) bool: tasks the team believes unfinished (at the pending failure's knowledge horizon)."""
+        """(n,) bool: released tasks the team believes unfinished (at the pending disturbance's knowledge horizon)."""
         if self._failure is not None:
             return self._failure["unfinished"]
-        return ~self.state.task_done
+        return ~self.state.task_done & self.state.task_released
+
+    @property
+    def disturbances_injected(self) -> dict[str, int]:
+        """Kind -> disturbances injected so far."""
+        return dict(self._schedule.injected)
+
+    @property
+    def failures_not_injected(self) -> int:
+        """Drawn full failures not injected before the end (so far)."""
+        return self._schedule.not_injected.get("full", 0)
 
     # -- results -------------------------------------------------------------------------
 
@@ -369,4 +444,5 @@ class Mission:
             failures_not_injected=self.failures_not_injected, tasks_completed=distinct,
             rounds=self.rounds, rounds_failed=self.rounds_failed, plans_requested=self.plans_requested,
             plans_adopted=self.plans_adopted, plans_rejected=self.plans_rejected,
-            plans_discarded=self.plans_discarded)
+            plans_discarded=self.plans_discarded, disturbances=self.disturbances_injected,
+            disturbances_not_injected=dict(self._schedule.not_injected))

@@ -51,13 +51,26 @@ is all zeros (vector, tables and masks) from the moment it fails: the robot that
 just failed when ``reset`` returns (the first round repairs it) or during a step is
 still in that step's observations, zeroed, and leaves ``env.agents`` at the next step.
 
+Disturbances (:mod:`glocal_env.disturbances`). The vector features are those of the
+paper's full failures for every kind (so policies and checkpoints work unchanged):
+``has_capability`` uses the capabilities a robot holds *now* (a partial failure removes
+one), the time features of a stopped robot include its remaining stop, and
+``mission_progress`` counts released tasks only. Which disturbance a round repairs is in
+``infos`` and, in dict mode, in the ``disturbance`` vector below.
+
 Dict mode (``obs_mode="dict"``), for attention policies, per robot i:
 
 - ``features``: the vector above;
 - ``tasks``: (n_tasks, len(TASK_COLUMNS)) float32 table, one row per task (global id);
   ``task_mask``: (n_tasks,) int8, 1 for tasks the team believes unfinished;
 - ``agents``: (n_agents, len(AGENT_COLUMNS)) float32 table, one row per robot;
-  ``agent_mask``: (n_agents,) int8, 1 for live robots.
+  ``agent_mask``: (n_agents,) int8, 1 for live robots;
+- ``disturbance``: (len(DISTURBANCE_COLUMNS) + n_capabilities,) float32: one-hot of the
+  kind of the disturbance under repair (built-in kinds), 1 if it hit robot i, 1 if i is
+  stopped now, i's remaining stop (/ T), then a one-hot of the lost capability.
+
+With ``new_tasks`` disturbances the task table has :attr:`~glocal_env.config.MissionConfig.max_tasks`
+rows (tasks not yet released are masked out and all zeros).
 
 Table bounds: offsets ``dx``, ``dy`` in [-1, 1], loads in [0, n_agents], time columns
 in [0, TIME_CAP], the rest in [0, 1] (:func:`bounds`).
@@ -101,6 +114,10 @@ TASK_COLUMNS: tuple[str, ...] = ("dx", "dy", "duration", "self_capable", "under_
 #: 1 for b = i, b's insertion cost for the task (/ T).
 AGENT_COLUMNS: tuple[str, ...] = ("dx", "dy", "finish", "load", "capable", "is_self", "insertion_cost")
 
+#: Disturbance vector columns (dict mode), followed by one column per capability (the lost one).
+DISTURBANCE_COLUMNS: tuple[str, ...] = ("kind_full", "kind_partial", "kind_temporary", "kind_new_tasks",
+                                        "is_disturbed_robot", "self_stopped", "self_stop_left")
+
 # column indices, read by the numba kernels as compile-time constants
 (_HAS_CAPABILITY, _IS_INITIATOR, _DISTANCE, _INSERTION_COST, _OWN_FINISH, _TEAM_FINISH, _MAKESPAN_INCREASE, _OWN_LOAD,
  _TASK_DURATION, _TASKS_LEFT, _LIVE_CAPABLE, _PROGRESS, _FAILURES, _TIME_ELAPSED) = (FEATURES.index(name) for name in (
@@ -119,7 +136,7 @@ TIME_CAP = 10.0
 
 def bounds(columns: tuple[str, ...], n_agents: int) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) float32 arrays of the named features or table columns (module docstring: bounds)."""
-    high = {"insertion_cost": TIME_CAP, "own_finish": TIME_CAP, "team_finish": TIME_CAP, "finish": TIME_CAP,
+    high = {"self_stop_left": TIME_CAP, "insertion_cost": TIME_CAP, "own_finish": TIME_CAP, "team_finish": TIME_CAP, "finish": TIME_CAP,
             "makespan_increase": TIME_CAP, "time_elapsed": TIME_CAP, "own_load": n_agents, "load": n_agents,
             "tasks_left_in_round": n_agents}
     low = np.array([-1.0 if name in ("dx", "dy") else 0.0 for name in columns], np.float32)
@@ -144,14 +161,15 @@ def scales(mission: Mission) -> Scales:
 def vector_obs(mission: Mission) -> np.ndarray:
     """(m, len(FEATURES)) float32, one row per robot; all zeros for failed robots and when nothing is negotiated."""
     sc = mission.scenario
-    m, n = sc.n_agents, sc.n_tasks
+    m = sc.n_agents
     out = np.zeros((m, len(FEATURES)), np.float32)
     r = mission.pending
     if r is None:
         return out
     s, st, v = scales(mission), mission.state, mission.views()
-    progress = 1.0 - np.count_nonzero(mission.believed_unfinished()) / n if n else 1.0
-    _features(out, mission.static.capable, r.task, r.initiator, r.capable, v.distance_m, v.finish_rel_s,
+    released = int(np.count_nonzero(mission.state.task_released))
+    progress = 1.0 - np.count_nonzero(mission.believed_unfinished()) / released if released else 1.0
+    _features(out, mission.capable, r.task, r.initiator, r.capable, v.distance_m, v.finish_rel_s,
               v.finish_after_rel_s, st.route_len, st.agent_alive, s.length_m, s.time_s, s.load, s.duration_s,
               float(sc.task_duration_s[r.task]), r.tasks_left, progress, len(st.failures), st.time_s)
     return out
@@ -194,6 +212,25 @@ def _clip(x, low, high):
     return min(max(x, low), high)
 
 
+def disturbance_obs(mission: Mission) -> np.ndarray:
+    """(m, len(DISTURBANCE_COLUMNS) + k) float32 (module docstring: dict mode); zeros for failed robots."""
+    sc, st, r = mission.scenario, mission.state, mission.pending
+    out = np.zeros((sc.n_agents, len(DISTURBANCE_COLUMNS) + sc.n_capabilities), np.float32)
+    left = np.where(st.agent_stopped_until_s > st.time_s, st.agent_stopped_until_s - st.time_s, 0.0)
+    out[:, DISTURBANCE_COLUMNS.index("self_stopped")] = left > 0
+    out[:, DISTURBANCE_COLUMNS.index("self_stop_left")] = np.minimum(left / scales(mission).time_s, TIME_CAP)
+    if r is not None:
+        kind = f"kind_{r.kind}"
+        if kind in DISTURBANCE_COLUMNS:
+            out[:, DISTURBANCE_COLUMNS.index(kind)] = 1.0
+        if r.failed_robot >= 0:
+            out[r.failed_robot, DISTURBANCE_COLUMNS.index("is_disturbed_robot")] = 1.0
+        if r.lost_capability >= 0:
+            out[:, len(DISTURBANCE_COLUMNS) + r.lost_capability] = 1.0
+    out[~st.agent_alive] = 0.0
+    return out
+
+
 def dict_obs(mission: Mission, features: np.ndarray | None = None) -> list[dict[str, np.ndarray]]:
     """One dict per robot (module docstring: dict mode); ``features`` = :func:`vector_obs` if given."""
     sc = mission.scenario
@@ -210,13 +247,16 @@ def dict_obs(mission: Mission, features: np.ndarray | None = None) -> list[dict[
         v = mission.views()
         task, finish, after, capable = r.task, v.finish_rel_s, v.finish_after_rel_s, r.capable
     _tables(tasks, agents, st.agent_position_m, st.agent_alive, st.route_table, st.route_len, sc.task_position_m,
-            sc.task_duration_s, mission.static.capable, task, finish, after, capable, s.length_m, s.time_s, s.load,
+            sc.task_duration_s, mission.capable, task, finish, after, capable, s.length_m, s.time_s, s.load,
             s.duration_s)
     live = st.agent_alive[:, None]
     task_mask = (live & mission.believed_unfinished()[None, :]).astype(np.int8)
     agent_mask = (live & st.agent_alive[None, :]).astype(np.int8)
+    if not st.task_released.all():
+        tasks[:, ~st.task_released] = 0.0
+    dist = disturbance_obs(mission)
     return [{"features": feats[i], "tasks": tasks[i], "task_mask": task_mask[i], "agents": agents[i],
-             "agent_mask": agent_mask[i]} for i in range(m)]
+             "agent_mask": agent_mask[i], "disturbance": dist[i]} for i in range(m)]
 
 
 @njit(cache=True)

@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 FSM_STATES = ("idle", "interact", "execute", "interact_execute")
+#: the state of a robot in a temporary stop (a live robot that neither moves nor works; it still replies)
+STOPPED = "stopped"
 
 
 @dataclass
@@ -39,15 +41,23 @@ class MissionState:
         task_done: (n,) bool, really completed (at least once).
         task_done_s: (n,) first completion time [s], NaN if not done.
         task_done_by: (n,) robot of the first completion, -1 if not done.
+        agent_capabilities: (m, k) bool, capabilities each robot holds now (partial failures remove
+            some); set by the simulator.
+        agent_stopped_until_s: (m,) end of a robot's temporary stop [s], NaN if not stopped (default).
+        task_released: (n,) bool, task known to the team (False for new tasks not yet arrived;
+            default all True).
         completions: every execution, repeats included, as (task, robot, time_s).
-        failures: (robot, time_s) per injected failure.
+        failures: (robot, time_s) per injected full failure.
+        disturbances: (time_s, kind, details) per injected disturbance of any kind (details:
+            robot, lost_capability, stop_s, task; -1 / 0 where not applicable).
         orphaned: tasks of a failed robot not yet re-allocated.
         waiting_for_plan_until_s: arrival time of a requested plan [s], NaN if none.
         pool: tasks no robot took, waiting for the background plan (``replan="background"``).
         background_plan_until_s: arrival time of the background plan in flight [s], NaN if none.
         events: log of (time_s, kind, details) in time order; kinds "plan", "complete",
-            "failure", "round", "insert", "replan_request", "skip_failure", "end", and in background
-            mode "pool", "background_request", "background_plan", "background_discard".
+            "failure", "partial_failure", "stop", "resume", "new_task", "round", "insert", "keep",
+            "replan_request", "skip_failure", "end", and in background mode "pool", "background_request",
+            "background_plan", "background_discard".
     """
 
     time_s: float
@@ -62,13 +72,23 @@ class MissionState:
     task_done: np.ndarray
     task_done_s: np.ndarray
     task_done_by: np.ndarray
+    agent_capabilities: np.ndarray | None = None
+    agent_stopped_until_s: np.ndarray | None = None
+    task_released: np.ndarray | None = None
     completions: list[tuple[int, int, float]] = field(default_factory=list)
     failures: list[tuple[int, float]] = field(default_factory=list)
+    disturbances: list[tuple[float, str, dict[str, Any]]] = field(default_factory=list)
     orphaned: tuple[int, ...] = ()
     waiting_for_plan_until_s: float = float("nan")
     pool: tuple[int, ...] = ()
     background_plan_until_s: float = float("nan")
     events: list[tuple[float, str, dict[str, Any]]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.agent_stopped_until_s is None:
+            self.agent_stopped_until_s = np.full(self.route_len.shape[0], np.nan)
+        if self.task_released is None:
+            self.task_released = np.ones(self.task_done.shape[0], bool)
 
     @property
     def n_agents(self) -> int:
@@ -93,12 +113,17 @@ class MissionState:
         """(m,) bool: live robots moving to or doing a task."""
         return self.agent_alive & (self.route_len > 0)
 
+    def stopped(self) -> np.ndarray:
+        """(m,) bool: robots in a temporary stop now."""
+        return self.agent_stopped_until_s > self.time_s
+
     def fsm(self, interacting: bool) -> tuple[str, ...]:
-        """Each robot's Fig. 1 state ("failed" for failed robots)."""
+        """Each robot's Fig. 1 state ("failed" for failed robots, "stopped" during a temporary stop)."""
         planning = math.isfinite(self.waiting_for_plan_until_s)
         talk = int(interacting)
-        return tuple(FSM_STATES[2 * int(n > 0 and not planning) + talk] if alive else "failed"
-                     for alive, n in zip(self.agent_alive.tolist(), self.route_len.tolist()))
+        stopped = self.stopped().tolist()
+        return tuple(("failed" if not alive else STOPPED if stop else FSM_STATES[2 * int(n > 0 and not planning) + talk])
+                     for alive, n, stop in zip(self.agent_alive.tolist(), self.route_len.tolist(), stopped))
 
     def copy(self) -> MissionState:
         """A deep snapshot."""
@@ -111,14 +136,17 @@ class Round:
     """One negotiation round awaiting bids: the help request for ``task``.
 
     Attributes:
-        failure_index: which failure (0-based) this round repairs.
-        failed_robot: the robot that failed.
+        failure_index: which disturbance (0-based, in injection order) this round repairs.
+        failed_robot: the robot it hit (-1 for a new task).
         task: global id of the task under negotiation.
         initiator: the robot that locked the task and broadcast the request.
         tasks_left: tasks of this failure still to negotiate, this one included.
         replies_seen: (m,) bool, robots whose reply the initiator reads (itself included).
         capable: (m,) bool, live robots holding the task's capability.
         time_s: the failure tick [s] (the clock stops during negotiation).
+        kind: the disturbance's kind (``full``, ``partial``, ``temporary``, ``new_tasks``, ...).
+        lost_capability: the capability lost in a partial failure, else -1.
+        stop_until_s: end of the robot's temporary stop [s], NaN for other kinds.
     """
 
     failure_index: int
@@ -129,6 +157,14 @@ class Round:
     replies_seen: np.ndarray
     capable: np.ndarray
     time_s: float
+    kind: str = "full"
+    lost_capability: int = -1
+    stop_until_s: float = float("nan")
+
+    @property
+    def new_task(self) -> int:
+        """The new task under negotiation (``task`` for a ``new_tasks`` round), else -1."""
+        return self.task if self.kind == "new_tasks" else -1
 
 
 @dataclass(frozen=True)
@@ -149,18 +185,20 @@ class MissionResult:
     Attributes:
         makespan_s: time the last live robot finished [s].
         initial_makespan_s: the initial plan's makespan [s].
-        planner_calls: failures the team left (some of) to the planner: blocking mode, re-plans
-            requested; background mode, failures with a task pooled (:mod:`glocal_env.background`).
-        local_repairs: failures fully repaired by negotiation.
+        planner_calls: disturbances the team left (some of) to the planner: blocking mode, re-plans
+            requested; background mode, disturbances with a task pooled (:mod:`glocal_env.background`).
+        local_repairs: disturbances fully repaired by negotiation.
         repeated_tasks: executions of tasks already completed.
-        failures_injected: failures injected (= planner_calls + local_repairs).
-        failures_not_injected: drawn failures no robot qualified for before the end.
-        tasks_completed: distinct tasks completed (n at the end).
+        failures_injected: full failures injected (= planner_calls + local_repairs without other kinds).
+        failures_not_injected: drawn full failures no robot qualified for before the end.
+        tasks_completed: distinct tasks completed (every released task at the end).
         rounds: negotiation rounds held; rounds_failed: of which failed.
         plans_requested, plans_adopted, plans_rejected, plans_discarded: background plans
             asked for, and how each ended (adopted: shorter; rejected: not shorter;
-            discarded: a failure came first); requested == the other three summed. 0 in
+            discarded: a disturbance came first); requested == the other three summed. 0 in
             blocking mode.
+        disturbances: kind -> disturbances injected (planner_calls + local_repairs = their sum).
+        disturbances_not_injected: kind -> drawn but not injected before the end.
     """
 
     makespan_s: float
@@ -177,6 +215,8 @@ class MissionResult:
     plans_adopted: int = 0
     plans_rejected: int = 0
     plans_discarded: int = 0
+    disturbances: dict[str, int] = field(default_factory=dict)
+    disturbances_not_injected: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

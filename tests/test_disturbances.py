@@ -1,0 +1,302 @@
+"""Disturbances beyond full failures: partial failures, temporary stops, new tasks (glocal_env.disturbances)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from glocal_env.config import MissionConfig
+from glocal_env.disturbances import (
+    DISTURBANCE_MODELS,
+    DisturbanceModel,
+    DisturbanceSpec,
+    Strike,
+    register_disturbance,
+)
+from glocal_env.mission import Mission
+from glocal_env.scenario import Scenario, generate_scenario
+from tests.test_mission import POLICIES, nearest, run, small
+
+KINDS = ("full", "partial", "temporary", "new_tasks")
+
+
+def check_invariants(mission: Mission) -> None:
+    """Every released task done by a robot live, capable then and not stopped; counters account for everything."""
+    res, state, sc = mission.result(), mission.state, mission.scenario
+    req = sc.task_required_capability
+    lost: dict[int, list[tuple[int, float]]] = {}
+    stops: dict[int, list[tuple[float, float]]] = {}
+    for t, _, d in state.disturbances:
+        if d["lost_capability"] >= 0:
+            lost.setdefault(d["robot"], []).append((d["lost_capability"], t))
+        if d["stop_s"] > 0:
+            stops.setdefault(d["robot"], []).append((t, t + d["stop_s"]))
+    released_s = {d["task"]: t for t, kind, d in state.disturbances if d["task"] >= 0}
+    for j, a, t in state.completions:
+        assert sc.agent_capabilities[a, req[j]], (j, a)
+        assert not (state.agent_failed_s[a] < t), "completed after failing"
+        for c, t_lost in lost.get(a, ()):
+            assert not (c == req[j] and t > t_lost + 1e-9), f"robot {a} did task {j} after losing capability {c}"
+        for t0, t1 in stops.get(a, ()):
+            assert not (t0 + 1e-9 < t < t1 - 1e-9), f"robot {a} completed task {j} at {t} while stopped {t0}-{t1}"
+        assert state.task_released[j] and t >= released_s.get(j, 0.0) - 1e-9
+    assert state.task_done[state.task_released].all()
+    assert not state.task_done[~state.task_released].any()
+    assert res.tasks_completed == int(state.task_released.sum())
+    injected = sum(res.disturbances.values())
+    assert res.local_repairs + res.planner_calls == injected == len(state.disturbances)
+    for kind, count in res.disturbances.items():
+        assert count + res.disturbances_not_injected[kind] == mission.config.count(kind), kind
+        assert count == sum(k == kind for _, k, _ in state.disturbances)
+    assert res.failures_injected == res.disturbances.get("full", 0) == len(state.failures)
+    assert res.repeated_tasks == len(state.completions) - res.tasks_completed >= 0
+    if state.completions:
+        assert res.makespan_s >= max(t for *_, t in state.completions) - 1e-6
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 20), m=st.integers(2, 6), k=st.integers(1, 3),
+       counts=st.tuples(*[st.integers(0, 2)] * 4), policy=st.sampled_from(sorted(POLICIES)),
+       delay=st.integers(0, 30), timing=st.sampled_from(["eq5", "rate"]),
+       insertion=st.sampled_from(["cheapest", "append"]), route_end=st.sampled_from(["open", "start"]))
+def test_mixed_disturbance_invariants(seed, n, m, k, counts, policy, delay, timing, insertion, route_end):
+    full = min(counts[0], m - 1)
+    specs = [DisturbanceSpec(kind, c, timing=timing, rate_per_s=1e-3 if timing == "rate" else None,
+                             params={"max_duration_s": 2000.0} if kind == "temporary" else {})
+             for kind, c in zip(KINDS, (full, *counts[1:])) if c]
+    sc = generate_scenario(n, m, k, seed=seed, area_m=50_000.0, min_holders=1, route_end=route_end,
+                           capabilities_per_agent=(1, k))
+    kw = dict(scenario=sc, n_failures=0, planner="greedy", comm_delay_ticks=delay, insertion=insertion)
+    try:
+        cfg = MissionConfig(disturbances=specs, **kw)
+    except ValueError as exc:  # this fixed scenario cannot lose that many capabilities: fewer partial failures
+        assert "partial failures cannot all be injected" in str(exc)
+        cfg = MissionConfig(disturbances=[s for s in specs if s.kind != "partial"], **kw)
+    mission = run(cfg, seed, POLICIES[policy])
+    check_invariants(mission)
+    if policy == "decline":  # planner-only re-plans on every disturbance that leaves a task to re-allocate
+        assert mission.result().local_repairs == sum(
+            1 for _, kind, d in mission.state.disturbances if kind == "full" and not _had_tasks(mission, d["robot"]))
+
+
+def _had_tasks(mission: Mission, robot: int) -> bool:
+    return any(info["tasks"] for _, kind, info in mission.state.events if kind == "failure" and info["robot"] == robot)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_every_kind_at_the_papers_scale_generated(seed):
+    cfg = MissionConfig(n_tasks=40, n_agents=8, planner="greedy", disturbances=[f"{k}:2" for k in KINDS])
+    for policy in (nearest, POLICIES["decline"], POLICIES["scrambled"]):
+        mission = run(cfg, seed, policy)
+        check_invariants(mission)
+        res = mission.result()
+        assert res.disturbances == {"full": 2, "partial": res.disturbances["partial"], "temporary": 2, "new_tasks": 2}
+        assert mission.state.task_released.all() and res.tasks_completed == 42
+
+
+def test_n_failures_is_the_shorthand_for_full():
+    for seed in range(4):
+        a = run(small(seed, n_failures=3, n_agents=6, comm_loss_prob=0.3), seed)
+        cfg = small(seed, n_failures=0, n_agents=6, comm_loss_prob=0.3).with_(disturbances=("full:3",))
+        b = run(cfg, seed)
+        assert a.state.completions == b.state.completions
+        assert a.result() == b.result()
+    assert MissionConfig().n_failures == 1 and MissionConfig(disturbances=["partial:2"]).n_failures == 0
+    cfg = MissionConfig(n_failures=2, disturbances=["partial:1", "full:1"])
+    assert [str(s) for s in cfg.disturbance_specs] == ["full:2", "partial:1", "full:1"]
+    assert cfg.count("full") == 3 and cfg.holders_per_capability == 5
+
+
+def test_adding_a_spec_keeps_the_other_draws():
+    """Common random numbers: the full failures' draws do not move when other kinds join (same first failure)."""
+    for seed in range(5):
+        a = run(small(seed, n_failures=1), seed)
+        b = run(small(seed, n_failures=1).with_(disturbances=("new_tasks:2:timing='rate',rate_per_s=1e-9",)), seed)
+        assert a.state.failures == b.state.failures
+        assert b.result().disturbances["new_tasks"] == 0  # a rate of 1e-9 / s never strikes in time
+
+
+def test_same_disturbances_whatever_the_approach():
+    cfg = MissionConfig(n_tasks=30, n_agents=6, n_failures=0, planner="greedy",
+                        disturbances=["partial:1", "temporary:1", "new_tasks:1"])
+    for seed in range(4):
+        first = [run(cfg, seed, POLICIES[p]).state.disturbances[0] for p in sorted(POLICIES)]
+        assert all(f == first[0] for f in first)
+
+
+def test_partial_failure_reallocates_only_the_tasks_needing_the_lost_capability():
+    kept = 0
+    for seed in range(8):
+        cfg = MissionConfig(n_tasks=40, n_agents=6, n_failures=0, planner="greedy", disturbances=["partial:1"],
+                            reply_model="all")
+        mission = Mission(cfg, seed)
+        if mission.pending is None:
+            continue
+        t, _, d = mission.state.disturbances[0]
+        a, c = d["robot"], d["lost_capability"]
+        req = mission.scenario.task_required_capability
+        route = mission.state.route(a)
+        event = next(info for _, kind, info in mission.state.events if kind == "partial_failure")
+        assert event["tasks"] and all(req[j] == c for j in event["tasks"])
+        assert not (req[route] == c).any()
+        kept += len(route)  # it keeps its other tasks
+        assert not mission.state.agent_capabilities[a, c] and mission.scenario.agent_capabilities[a, c]
+        assert not mission.pending.capable[a]
+        while not mission.done:
+            mission.resolve(nearest(mission.pending, mission.views(), mission.state))
+        check_invariants(mission)
+    assert kept > 0
+
+
+def test_temporary_stop_waits_under_willingness_and_replans_under_planner_only():
+    cfg = MissionConfig(n_tasks=40, n_agents=6, n_failures=0, planner="greedy", disturbances=["temporary:1"],
+                        reply_model="all", planner_latency_s=10.0)
+    for seed in range(5):
+        mission = Mission(cfg, seed)
+        t_f, _, d = mission.state.disturbances[0]
+        a, stop = d["robot"], d["stop_s"]
+        assert 600 <= stop <= 6000 and float(stop).is_integer()
+        assert mission.state.fsm(True)[a] == "stopped"
+        before = mission.state.route(a)
+        views = mission.views()
+        assert views.distance_m[a] == 0.0 and views.finish_after_rel_s[a] == views.finish_rel_s[a]
+        while not mission.done:
+            mission.resolve(nearest(mission.pending, mission.views(), mission.state))
+        kept = [info["task"] for _, kind, info in mission.state.events if kind == "keep"]
+        assert kept == [int(j) for j in before]  # d = 0: the willingness team waits for the robot
+        resume = [t for t, kind, info in mission.state.events if kind == "resume" and info["robot"] == a]
+        assert resume == [t_f + stop]
+        assert not [t for j, b, t in mission.state.completions if b == a and t_f < t < t_f + stop]
+        planner_only = run(cfg, seed, POLICIES["decline"])
+        assert planner_only.result().planner_calls == 1
+        check_invariants(planner_only)
+
+
+def test_new_tasks_are_preallocated_drawn_from_the_generators_distributions():
+    cfg = MissionConfig(n_tasks=20, n_agents=5, n_failures=0, planner="greedy", disturbances=["new_tasks:3"])
+    assert cfg.max_tasks == 23
+    mission = Mission(cfg, 2)
+    sc = mission.scenario
+    assert sc.n_tasks == 23 and mission.state.task_released.tolist() == [True] * 21 + [False] * 2
+    assert all(j < 20 for r in mission.initial.routes for j in r)
+    new = slice(20, 23)
+    assert ((sc.task_position_m[new] >= 0) & (sc.task_position_m[new] <= 222_600.0)).all()
+    assert ((sc.task_duration_s[new] >= 10) & (sc.task_duration_s[new] <= 999)).all()
+    assert mission.pending.kind == "new_tasks" and mission.pending.task == 20 and mission.pending.new_task == 20
+    while not mission.done:
+        mission.resolve(nearest(mission.pending, mission.views(), mission.state))
+    check_invariants(mission)
+    only = MissionConfig(n_tasks=20, n_agents=5, n_failures=0, planner="greedy",
+                         disturbances=[DisturbanceSpec("new_tasks", 4, params={"capabilities": (1,)})])
+    assert (Mission(only, 0).scenario.task_required_capability[20:] == 1).all()
+
+
+def test_rate_timing_is_a_poisson_process_from_the_start():
+    spec = DisturbanceSpec("new_tasks", 3, timing="rate", rate_per_s=1e-3)
+    cfg = MissionConfig(n_tasks=20, n_agents=5, n_failures=0, planner="greedy", disturbances=[spec])
+    times = [t for t, *_ in run(cfg, 1).state.disturbances]
+    assert times == sorted(times) and all(float(t).is_integer() for t in times)
+    assert len(times) == 3 and times[-1] < 20_000  # mean gap 1000 s
+
+
+def _fixed(caps) -> Scenario:
+    caps = np.asarray(caps, bool)
+    m = caps.shape[0]
+    return Scenario(agent_start_m=np.zeros((m, 2)), agent_capabilities=caps, agent_speed_mps=np.ones(m),
+                    task_position_m=[[10.0, 0.0], [0.0, 10.0]], task_duration_s=[5.0, 5.0],
+                    task_required_capability=[0, 1])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"disturbances": ["broken:1"]}, r"disturbances\[0\]\.kind: unknown disturbance 'broken'"),
+    ({"disturbances": ["partial:-1"]}, r"disturbances\[0\]\.count: must be >= 0"),
+    ({"disturbances": [{"kind": "temporary", "count": 1.5}]}, r"disturbances\[0\]\.count"),
+    ({"disturbances": ["partial:1", "temporary:1:min_duration_s=9,max_duration_s=3"]},
+     r"disturbances\[1\]\.params\.max_duration_s"),
+    ({"disturbances": ["temporary:1:duration=3"]}, r"params\.duration"),
+    ({"disturbances": ["full:1:timing=poisson"]}, r"timing"),
+    ({"disturbances": ["full:1:timing=rate"]}, r"rate_per_s"),
+    ({"disturbances": ["full:1:window=(0.9,0.1)"]}, r"window"),
+    ({"disturbances": ["new_tasks:1:capabilities=()"]}, r"params\.capabilities"),
+    ({"disturbances": ["full:10"]}, r"disturbances: 10 full failures"),
+    ({"disturbances": 3}, r"disturbances: expected a list"),
+    ({"disturbances": ["partial:x"]}, r"count must be an int"),
+])
+def test_bad_specs_name_the_field(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        MissionConfig(n_agents=10, **kwargs)
+
+
+def test_bad_specs_on_a_fixed_scenario():
+    sc = _fixed([[1, 0], [1, 1], [0, 1]])  # one robot can lose one capability, no more
+    MissionConfig(scenario=sc, n_failures=0, disturbances=["partial:1"])
+    with pytest.raises(ValueError, match=r"disturbances\[0\]\.count: 2 partial failures cannot all be injected"):
+        MissionConfig(scenario=sc, n_failures=0, disturbances=["partial:2"])
+    with pytest.raises(ValueError, match=r"disturbances\[0\]\.count"):
+        MissionConfig(scenario=_fixed([[1, 0], [0, 1], [0, 1]]), n_failures=0, disturbances=["partial:1"])
+    sc3 = Scenario(**{**sc.to_arrays(), "agent_capabilities": np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0]], bool)})
+    with pytest.raises(ValueError, match=r"disturbances\[1\]\.params\.capabilities: no robot holds capability 2"):
+        MissionConfig(scenario=sc3, n_failures=0, disturbances=["partial:1", "new_tasks:1:capabilities=(0,2)"])
+    with pytest.raises(ValueError, match=r"params\.capabilities: no robot holds capability 5"):
+        MissionConfig(scenario=sc, n_failures=0, disturbances=["new_tasks:1:capabilities=5"])
+
+
+def test_spec_text_round_trips():
+    for text in ("partial:2", "temporary:3:max_duration_s=3000.0", "new_tasks:5:timing=rate,rate_per_s=0.0001",
+                 "full:1:window=(0.1, 0.5)", "new_tasks:2:capabilities=(0, 2)"):
+        spec = DisturbanceSpec.parse(text)
+        assert DisturbanceSpec.parse(str(spec)) == spec
+    assert DisturbanceSpec.parse("partial") == DisturbanceSpec("partial", 1)
+
+
+class _StopEveryone(DisturbanceModel):
+    """A user model: the lowest-numbered executing robot stops for 50 s."""
+
+    kind = "test_stop_first"
+    uniforms = 1
+
+    def strike(self, world, u):
+        cand = np.flatnonzero(world.executing_with_work() & ~world.stopped())
+        return Strike(self.kind, robot=int(cand[0]), stop_s=50.0) if cand.size else None
+
+
+def test_user_models_plug_in():
+    register_disturbance(_StopEveryone, replace=True)
+    try:
+        cfg = small(1, n_failures=0).with_(disturbances=("test_stop_first:2",))
+        mission = run(cfg, 1)
+        check_invariants(mission)
+        assert [k for _, k, _ in mission.state.disturbances] == ["test_stop_first"] * 2
+        with pytest.raises(ValueError, match="already registered"):
+            register_disturbance(_StopEveryone)
+    finally:
+        DISTURBANCE_MODELS.pop("test_stop_first", None)
+
+
+_SUBPROCESS = """
+import json
+from glocal_env.config import MissionConfig
+from tests.test_mission import run, scrambled
+cfg = MissionConfig(n_tasks=30, n_agents=6, n_failures=1, planner="greedy", comm_loss_prob=0.3,
+                    disturbances=["partial:2", "temporary:2", "new_tasks:2:timing=rate,rate_per_s=2e-4"])
+m = run(cfg, 7, scrambled)
+print(json.dumps({"result": m.result().to_dict(), "completions": [[int(j), int(a), float(t)] for j, a, t in m.state.completions],
+                  "disturbances": [[float(t), k, d] for t, k, d in m.state.disturbances]}))
+"""
+
+
+def test_deterministic_across_processes():
+    def once() -> dict:
+        out = subprocess.run([sys.executable, "-c", _SUBPROCESS], capture_output=True, text=True, check=True,
+                             cwd=str(Path(__file__).resolve().parents[1]))
+        return json.loads(out.stdout)
+
+    a, b = once(), once()
+    assert a == b and len(a["disturbances"]) >= 5
