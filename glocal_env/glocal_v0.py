@@ -194,7 +194,7 @@ class GlocalParallelEnv(ParallelEnv):
             "disturbed_robot": None if r is None or r.failed_robot < 0 else self.possible_agents[r.failed_robot],
             "lost_capability": -1 if r is None else int(r.lost_capability),
             "new_task": -1 if r is None else int(r.new_task),
-            "disturbances": mission.disturbances_injected,
+            "disturbances": mission.injected_by_kind,
             "rounds": mission.rounds,
             "time_s": float(mission.state.time_s),
             "done": mission.done,

@@ -415,9 +415,14 @@ class Mission:
         return ~self.state.task_done & self.state.task_released
 
     @property
-    def disturbances_injected(self) -> dict[str, int]:
-        """Kind -> disturbances injected so far."""
+    def injected_by_kind(self) -> dict[str, int]:
+        """Kind -> disturbances injected so far (every kind of the config's specs)."""
         return dict(self._schedule.injected)
+
+    @property
+    def not_injected_by_kind(self) -> dict[str, int]:
+        """Kind -> drawn disturbances given up so far (due after the robots finished, or nobody could qualify)."""
+        return dict(self._schedule.not_injected)
 
     @property
     def failures_not_injected(self) -> int:
@@ -435,7 +440,7 @@ class Mission:
         """The mission's summary (raises RuntimeError before the end)."""
         if not self.done:
             raise RuntimeError("result: the mission is not done; resolve the pending rounds first")
-        st = self.state
+        st, by_kind = self.state, self.injected_by_kind
         distinct = int(st.task_done.sum())
         return MissionResult(
             makespan_s=self.makespan_s, initial_makespan_s=float(self.initial.makespan_s),
@@ -444,5 +449,7 @@ class Mission:
             failures_not_injected=self.failures_not_injected, tasks_completed=distinct,
             rounds=self.rounds, rounds_failed=self.rounds_failed, plans_requested=self.plans_requested,
             plans_adopted=self.plans_adopted, plans_rejected=self.plans_rejected,
-            plans_discarded=self.plans_discarded, disturbances=self.disturbances_injected,
-            disturbances_not_injected=dict(self._schedule.not_injected))
+            plans_discarded=self.plans_discarded, partial_failures_injected=by_kind.get("partial", 0),
+            temporary_stops_injected=by_kind.get("temporary", 0), new_tasks_injected=by_kind.get("new_tasks", 0),
+            disturbances_injected=sum(by_kind.values()),
+            disturbances_not_injected=sum(self.not_injected_by_kind.values()))

@@ -197,8 +197,11 @@ class MissionResult:
             asked for, and how each ended (adopted: shorter; rejected: not shorter;
             discarded: a disturbance came first); requested == the other three summed. 0 in
             blocking mode.
-        disturbances: kind -> disturbances injected (planner_calls + local_repairs = their sum).
-        disturbances_not_injected: kind -> drawn but not injected before the end.
+        partial_failures_injected, temporary_stops_injected, new_tasks_injected: disturbances of
+            those kinds injected (:mod:`glocal_env.disturbances`).
+        disturbances_injected: disturbances of every kind injected, full failures included
+            (= planner_calls + local_repairs).
+        disturbances_not_injected: drawn disturbances of every kind not injected before the end.
     """
 
     makespan_s: float
@@ -215,8 +218,11 @@ class MissionResult:
     plans_adopted: int = 0
     plans_rejected: int = 0
     plans_discarded: int = 0
-    disturbances: dict[str, int] = field(default_factory=dict)
-    disturbances_not_injected: dict[str, int] = field(default_factory=dict)
+    partial_failures_injected: int = 0
+    temporary_stops_injected: int = 0
+    new_tasks_injected: int = 0
+    disturbances_injected: int = 0
+    disturbances_not_injected: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

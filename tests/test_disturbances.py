@@ -50,12 +50,17 @@ def check_invariants(mission: Mission) -> None:
     assert state.task_done[state.task_released].all()
     assert not state.task_done[~state.task_released].any()
     assert res.tasks_completed == int(state.task_released.sum())
-    injected = sum(res.disturbances.values())
-    assert res.local_repairs + res.planner_calls == injected == len(state.disturbances)
-    for kind, count in res.disturbances.items():
-        assert count + res.disturbances_not_injected[kind] == mission.config.count(kind), kind
+    injected, dropped = mission.injected_by_kind, mission.not_injected_by_kind
+    assert res.local_repairs + res.planner_calls == res.disturbances_injected == len(state.disturbances)
+    assert res.disturbances_injected == sum(injected.values())
+    assert res.disturbances_not_injected == sum(dropped.values())
+    for kind, count in injected.items():
+        assert count + dropped[kind] == mission.config.count(kind), kind
         assert count == sum(k == kind for _, k, _ in state.disturbances)
-    assert res.failures_injected == res.disturbances.get("full", 0) == len(state.failures)
+    assert res.failures_injected == injected.get("full", 0) == len(state.failures)
+    assert res.failures_not_injected == dropped.get("full", 0)
+    assert (res.partial_failures_injected, res.temporary_stops_injected, res.new_tasks_injected) == tuple(
+        injected.get(k, 0) for k in ("partial", "temporary", "new_tasks"))
     assert res.repeated_tasks == len(state.completions) - res.tasks_completed >= 0
     if state.completions:
         assert res.makespan_s >= max(t for *_, t in state.completions) - 1e-6
@@ -97,7 +102,8 @@ def test_every_kind_at_the_papers_scale_generated(seed):
         mission = run(cfg, seed, policy)
         check_invariants(mission)
         res = mission.result()
-        assert res.disturbances == {"full": 2, "partial": res.disturbances["partial"], "temporary": 2, "new_tasks": 2}
+        assert mission.injected_by_kind == {"full": 2, "partial": res.partial_failures_injected, "temporary": 2,
+                                            "new_tasks": 2}
         assert mission.state.task_released.all() and res.tasks_completed == 42
 
 
@@ -120,7 +126,7 @@ def test_adding_a_spec_keeps_the_other_draws():
         a = run(small(seed, n_failures=1), seed)
         b = run(small(seed, n_failures=1).with_(disturbances=("new_tasks:2:timing='rate',rate_per_s=1e-9",)), seed)
         assert a.state.failures == b.state.failures
-        assert b.result().disturbances["new_tasks"] == 0  # a rate of 1e-9 / s never strikes in time
+        assert b.result().new_tasks_injected == 0  # a rate of 1e-9 / s never strikes in time
 
 
 def test_same_disturbances_whatever_the_approach():

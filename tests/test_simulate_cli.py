@@ -17,7 +17,8 @@ from policies import make_policy, run_episode
 SMALL = ["--tasks", "20", "--agents", "4", "--failures", "2", "--planner", "greedy", "--seed", "5"]
 KEYS = {"makespan_s", "initial_makespan_s", "planner_calls", "local_repairs", "repeated_tasks", "failures_injected",
         "failures_not_injected", "tasks_completed", "rounds", "rounds_failed", "plans_requested", "plans_adopted",
-        "plans_rejected", "plans_discarded"}
+        "plans_rejected", "plans_discarded", "partial_failures_injected", "temporary_stops_injected",
+        "new_tasks_injected", "disturbances_injected", "disturbances_not_injected"}
 
 
 def simulate_json(capsys, *extra: str) -> dict:
