@@ -53,7 +53,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from glocal_env import background, dynamics
+from glocal_env import background, decision, dynamics
 from glocal_env.config import MissionConfig
 from glocal_env.disturbances import Schedule, World
 from glocal_env.scenario import Scenario, generate_scenario
@@ -138,6 +138,8 @@ class Mission:
         self.done = False
         self.last_outcome: RoundOutcome | None = None
         self._views: dynamics.BidViews | None = None
+        self._estimates: tuple[float, float] | None = None  # (repair, preview) of the pending round
+        self._preview: tuple[int, float] = (-1, math.nan)  # (failure index, preview): one per failure
         self._t_rp = 0.0
         self._failure: dict | None = None  # the disturbance under repair
         self._queue: list[int] = []
@@ -291,6 +293,7 @@ class Mission:
             capable=self.capable[:, task] & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
             lost_capability=f["lost_capability"], stop_until_s=f["stop_until_s"])
         self._views = None
+        self._estimates = None
 
     def views(self) -> dynamics.BidViews:
         """Every robot's insertion view of the task under negotiation (computed once per round)."""
@@ -299,6 +302,27 @@ class Mission:
         if self._views is None:
             self._views = dynamics.bid_views(self.state, self.static, self.pending.task, self.config.insertion)
         return self._views
+
+    def replan_cost_s(self) -> float:
+        """What a re-plan requested now costs in mission time [s]: its latency (whole ticks)."""
+        cfg = self.config
+        return cfg.tick_s * math.ceil(cfg.planner_latency_s / cfg.tick_s - 1e-9)
+
+    def estimates(self) -> tuple[float, float]:
+        """(repair estimate, re-plan preview) [s, absolute] for the pending round (:mod:`glocal_env.decision`).
+
+        The repair estimate is computed once per round, the preview once per failure (the
+        team's view does not change between the rounds of one failure but for insertions).
+        """
+        if self.pending is None:
+            raise RuntimeError("estimates: no negotiation round is pending")
+        if self._estimates is None:
+            st, index = self.state, self.pending.failure_index
+            if self._preview[0] != index:
+                self._preview = (index, decision.replan_preview_s(st, self.static, self.believed_unfinished()))
+            repair = decision.repair_estimate_s(st, self.static, st.orphaned, self.config.insertion)
+            self._estimates = (repair, self._preview[1])
+        return self._estimates
 
     def resolve(self, bids: np.ndarray) -> RoundOutcome:
         """Settle the pending round with every robot's bid ((m,) floats; NaN = no bid) and run on.

@@ -6,7 +6,9 @@ action for its own observation. At inference the bid is the policy's mean action
 observations. Needs the ``rl`` extra (torch + stable-baselines3) only.
 
 The checkpoint is an SB3 ``PPO`` zip that also records the observation feature names it was
-trained on (``glocal_features``), checked against ``glocal_env.observation.FEATURES`` at load,
+trained on (``glocal_features``); at load they must all be env features
+(``glocal_env.observation.FEATURES``), and the policy feeds the network exactly those columns, by
+name (so checkpoints trained before features were appended keep working),
 and its bid mode (``glocal_bid_mode``, :func:`to_bids`): ``"decline"`` (the network's action is
 the bid, so the policy may decline and call the planner) or ``"positive"`` (the action is mapped
 strictly monotonically into (0, 1]: the policy only ranks the robots and never calls the planner
@@ -74,7 +76,13 @@ class LearnedPolicy(BidPolicy):
             raise TypeError(f"model: expected a stable_baselines3 PPO model, got {type(model).__name__}")
         self.model = model
         self.deterministic = bool(deterministic)
-        self.features: tuple[str, ...] | None = getattr(model, "glocal_features", None)
+        features = getattr(model, "glocal_features", None)
+        self.features: tuple[str, ...] | None = None if features is None else tuple(features)
+        self._columns: list[int] | None = None
+        if self.features is not None:
+            from glocal_env.observation import FEATURES
+
+            self._columns = [FEATURES.index(name) for name in self.features]
         self.bid_mode: str = getattr(model, "glocal_bid_mode", "decline")
         to_bids(np.zeros(1), self.bid_mode)  # validates it
 
@@ -85,6 +93,11 @@ class LearnedPolicy(BidPolicy):
             torch.manual_seed(seed)
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
+        if self._columns is not None:
+            if obs.shape[1] <= max(self._columns, default=-1):
+                raise ValueError(f"observations: the checkpoint reads features {', '.join(self.features)} "
+                                 f"(env vectors of {max(self._columns) + 1}+ values), got vectors of {obs.shape[1]}")
+            obs = obs[:, self._columns]
         expected = self.model.observation_space.shape
         if obs.shape[1:] != expected:
             raise ValueError(f"observations: the checkpoint expects vectors of shape {expected}, got {obs.shape[1:]}")
@@ -114,8 +127,8 @@ class LearnedPolicy(BidPolicy):
 
         Raises:
             FileNotFoundError: ``path`` does not exist.
-            ValueError: ``path`` is not a readable SB3 PPO checkpoint, or it was trained on other
-                observation features than the env's.
+            ValueError: ``path`` is not a readable SB3 PPO checkpoint, or it was trained on
+                observation features the env does not have.
             ImportError: torch / stable-baselines3 are missing (``pip install glocal[rl]``).
         """
         path = Path(path)
@@ -147,9 +160,10 @@ def _read_model(path: Path) -> Any:
     if features is not None:
         from glocal_env.observation import FEATURES
 
-        if tuple(features) != tuple(FEATURES):
-            raise ValueError(f"checkpoint: {path} was trained on features {tuple(features)}, "
-                             f"the env now has {tuple(FEATURES)}; retrain with `glocal train`")
+        missing = [name for name in features if name not in FEATURES]
+        if missing:
+            raise ValueError(f"checkpoint: {path} was trained on features the env does not have "
+                             f"({', '.join(missing)}; the env has {', '.join(FEATURES)}); retrain with `glocal train`")
     return model
 
 

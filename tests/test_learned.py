@@ -114,6 +114,24 @@ def test_shipped_checkpoint_is_small_and_loads():
     assert len(bids) == 6
 
 
+def test_shipped_checkpoint_reads_its_own_columns_of_the_longer_vector():
+    """Features appended after training (the decision features) are invisible to an older checkpoint."""
+    if not DEFAULT_CHECKPOINT.is_file():
+        pytest.skip(f"no shipped checkpoint at {DEFAULT_CHECKPOINT} yet")
+    from glocal_env.observation import DECISION_FEATURES
+
+    policy = load_default()
+    assert policy.features == FEATURES[: len(policy.features)] and len(policy.features) < len(FEATURES)
+    obs = np.array(list(_observations(1).values()))
+    own = policy.model.predict(obs[:, : len(policy.features)], deterministic=True)[0].reshape(-1)
+    from policies.learned import to_bids
+
+    np.testing.assert_allclose(policy.bids(obs.astype(np.float64)), to_bids(own, policy.bid_mode), rtol=1e-6)
+    other = obs.copy()
+    other[:, [FEATURES.index(name) for name in DECISION_FEATURES]] = 7.0
+    np.testing.assert_array_equal(policy.bids(other.astype(np.float64)), policy.bids(obs.astype(np.float64)))
+
+
 # --- training (train/rl.py) and the experiment runner ------------------------------------------
 
 

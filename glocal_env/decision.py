@@ -1,0 +1,72 @@
+"""What a team needs to decide between local repair and the planner: two cheap makespan estimates.
+
+Both are computed from the team's view at a negotiation round (the failure tick; the
+clock stops while robots negotiate) and returned as absolute times [s]:
+
+- :func:`repair_estimate_s`: the makespan estimate after the local repair the min-max
+  auction would make of the tasks still to negotiate (this round's task first): each
+  task, in order, into the route of the capable live robot that finishes earliest with
+  it (the config's insertion rule), on a copy of the routes.
+- :func:`replan_preview_s`: the makespan of a re-plan started now, as the cheap
+  ``greedy`` planner (regret insertion) would make it: every task the team believes
+  unfinished, planned from the robots' current positions, every robot free now (as when
+  a blocking re-plan drops the routes), *excluding* the re-plan's latency. A caller adds
+  the latency (the re-plan cost) to compare it with the repair.
+
+``benchmarks/bench_decision.py`` times them (the preview is < 5 ms at n = 150, m = 10).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from glocal_env import dynamics
+from glocal_env.state import MissionState
+from planners import PlanningState, plan
+
+
+def repair_estimate_s(state: MissionState, static: dynamics.Static, tasks: list[int] | tuple[int, ...],
+                      insertion: str) -> float:
+    """Makespan estimate [s] after the min-max auction inserts ``tasks`` in order (``state`` unchanged)."""
+    if not tasks:
+        return state.makespan_estimate_s
+    sc = static.scenario
+    finish = _repair(np.asarray(tasks, np.int64), static.capable, state.agent_alive, state.time_s,
+                     state.agent_finish_s.copy(), state.agent_position_m, state.agent_in_service,
+                     state.agent_service_left_s, state.route_table.copy(), state.route_len.copy(), sc.task_position_m,
+                     static.dist_tt, static.dist_to_end, sc.agent_speed_mps, sc.task_duration_s, sc.agent_start_m,
+                     sc.depot_position_m, static.route_end_code, insertion == "append")
+    return float(finish[state.agent_alive].max())
+
+
+@njit(cache=True)
+def _repair(tasks, capable, alive, now_s, finish_s, pos, in_service, service_left, route_table, route_len, task_pos,
+            dist_tt, dist_to_end, speed, duration, start_pos, depots, route_end_code, append):
+    """:func:`dynamics.insert_task` of each task into the earliest-finishing capable live robot, on the given copies."""
+    m = alive.shape[0]
+    for task in tasks:
+        _, after, at, _ = dynamics._bid_views(task, pos, in_service, service_left, route_table, route_len, task_pos,
+                                              dist_tt, dist_to_end, speed, duration, start_pos, depots,
+                                              route_end_code, append)
+        best = -1
+        for a in range(m):
+            if alive[a] and capable[a, task] and (best < 0 or after[a] < after[best]):
+                best = a
+        k, n_route = at[best], route_len[best]
+        for i in range(n_route, k, -1):
+            route_table[best, i] = route_table[best, i - 1]
+        route_table[best, k] = task
+        route_len[best] = n_route + 1
+        finish_s[best] = now_s + after[best]
+    return finish_s
+
+
+def replan_preview_s(state: MissionState, static: dynamics.Static, unfinished: np.ndarray) -> float:
+    """Makespan [s] of a greedy re-plan of the ``unfinished`` (n,) bool tasks started now (no latency)."""
+    ids = np.flatnonzero(unfinished)
+    if ids.size == 0:
+        return state.time_s
+    m = static.scenario.n_agents
+    ps = PlanningState(static.scenario, ids, state.agent_position_m, np.zeros(m), state.agent_alive)
+    return state.time_s + plan(ps, "greedy").makespan_s
