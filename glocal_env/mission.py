@@ -140,6 +140,7 @@ class Mission:
         self._views: dynamics.BidViews | None = None
         self._estimates: tuple[float, float] | None = None  # (repair, preview) of the pending round
         self._preview: tuple[int, float] = (-1, math.nan)  # (failure index, preview): one per failure
+        self._planner_ratio: float | None = None
         self._t_rp = 0.0
         self._failure: dict | None = None  # the disturbance under repair
         self._queue: list[int] = []
@@ -307,6 +308,13 @@ class Mission:
         """What a re-plan requested now costs in mission time [s]: its latency (whole ticks)."""
         cfg = self.config
         return cfg.tick_s * math.ceil(cfg.planner_latency_s / cfg.tick_s - 1e-9)
+
+    def planner_ratio(self) -> float:
+        """The initial plan's makespan over the greedy planner's on the initial problem (computed once)."""
+        if self._planner_ratio is None:
+            greedy = plan(PlanningState.initial(self.scenario), "greedy").makespan_s
+            self._planner_ratio = float(self.initial.makespan_s / greedy) if greedy > 0 else 1.0
+        return self._planner_ratio
 
     def estimates(self) -> tuple[float, float]:
         """(repair estimate, re-plan preview) [s, absolute] for the pending round (:mod:`glocal_env.decision`).

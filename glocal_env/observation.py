@@ -38,14 +38,18 @@ replan_makespan      a cheap re-plan preview: makespan of a greedy re-plan of ev
                      the team believes unfinished from the robots' positions, started now,
                      latency excluded, minus now, / T
 background_replan    1 if re-planning runs in the background (``replan="background"``)
+planner_ratio        the initial plan's makespan over the greedy planner's on the same
+                     initial problem: how the mission's planner compares with the preview
+                     (meaningful when the initial plan and re-plans use one planner), / 1
 ==================== =================================================================
 
-The last four (the decision features, :mod:`glocal_env.decision`) are the same for every
+The last five (the decision features, :mod:`glocal_env.decision`) are the same for every
 robot; they were appended after the first fourteen, whose positions and meaning did not
 change, so a checkpoint trained on the first fourteen still reads its own columns
 (:class:`policies.LearnedPolicy` selects its features by name). ``repair_makespan`` is
-computed once per round, ``replan_makespan`` once per failure. Blocking re-planning pays
-off, by these estimates, when ``replan_cost + replan_makespan < repair_makespan``.
+computed once per round, ``replan_makespan`` once per failure, ``planner_ratio`` once per
+mission. Blocking re-planning pays off, by these estimates, when ``replan_cost +
+planner_ratio * replan_makespan < repair_makespan`` (the ``adaptive`` policy's rule).
 
 Bounds (the observation space's Box): every feature is >= 0. By construction
 ``distance`` <= 1 (robots stay inside the bounding box of starts and tasks: they move
@@ -54,7 +58,7 @@ on straight lines between those points), the flags, ``task_duration``,
 ``own_load``, ``tasks_left_in_round`` <= n_agents (at most n_tasks tasks over
 N = max(1, n_tasks / n_agents)). The eight time features (``insertion_cost``,
 ``own_finish``, ``team_finish``, ``makespan_increase``, ``time_elapsed``,
-``replan_cost``, ``repair_makespan``, ``replan_makespan``) are not
+``replan_cost``, ``repair_makespan``, ``replan_makespan``, and ``planner_ratio``) are not
 bounded by construction - re-plans and repairs can stretch a mission past its initial
 plan - and are clipped to [0, :data:`TIME_CAP`] (10 initial makespans; the largest
 value seen in 600 greedy-planner missions, f up to n_agents - 1, was 4.4, and 1.6 at
@@ -121,9 +125,10 @@ FEATURES: tuple[str, ...] = (
     "repair_makespan",
     "replan_makespan",
     "background_replan",
+    "planner_ratio",
 )
-#: The decision features (module docstring), the last four of :data:`FEATURES`.
-DECISION_FEATURES: tuple[str, ...] = FEATURES[-4:]
+#: The decision features (module docstring), the last five of :data:`FEATURES`.
+DECISION_FEATURES: tuple[str, ...] = FEATURES[-5:]
 
 #: Task table columns (dict mode): offset of the task from robot i (/ L), its duration
 #: (/ D), 1 if i can do it, 1 if it is under negotiation, 1 if it is in i's route,
@@ -146,7 +151,8 @@ DISTURBANCE_COLUMNS: tuple[str, ...] = ("kind_full", "kind_partial", "kind_tempo
     "has_capability", "is_initiator", "distance", "insertion_cost", "own_finish", "team_finish", "makespan_increase",
     "own_load", "task_duration", "tasks_left_in_round", "live_capable_robots", "mission_progress", "failures_so_far",
     "time_elapsed"))
-_REPLAN_COST, _BACKGROUND = FEATURES.index("replan_cost"), FEATURES.index("background_replan")
+_REPLAN_COST, _BACKGROUND, _RATIO = (FEATURES.index(name) for name in ("replan_cost", "background_replan",
+                                                                        "planner_ratio"))
 _T_DX, _T_DY, _T_DURATION, _T_SELF_CAPABLE, _T_NEGOTIATED, _T_OWN_ROUTE, _T_ALLOCATED = (TASK_COLUMNS.index(name) for name in (
     "dx", "dy", "duration", "self_capable", "under_negotiation", "in_own_route", "allocated"))
 _A_DX, _A_DY, _A_FINISH, _A_LOAD, _A_CAPABLE, _A_IS_SELF, _A_INSERTION_COST = (AGENT_COLUMNS.index(name) for name in (
@@ -161,7 +167,8 @@ def bounds(columns: tuple[str, ...], n_agents: int) -> tuple[np.ndarray, np.ndar
     """(low, high) float32 arrays of the named features or table columns (module docstring: bounds)."""
     high = {"self_stop_left": TIME_CAP, "insertion_cost": TIME_CAP, "own_finish": TIME_CAP, "team_finish": TIME_CAP,
             "finish": TIME_CAP, "makespan_increase": TIME_CAP, "time_elapsed": TIME_CAP, "replan_cost": TIME_CAP,
-            "repair_makespan": TIME_CAP, "replan_makespan": TIME_CAP, "own_load": n_agents, "load": n_agents,
+            "repair_makespan": TIME_CAP, "replan_makespan": TIME_CAP, "planner_ratio": TIME_CAP, "own_load": n_agents,
+            "load": n_agents,
             "tasks_left_in_round": n_agents}
     low = np.array([-1.0 if name in ("dx", "dy") else 0.0 for name in columns], np.float32)
     return low, np.array([high.get(name, 1.0) for name in columns], np.float32)
@@ -198,8 +205,9 @@ def vector_obs(mission: Mission) -> np.ndarray:
               float(sc.task_duration_s[r.task]), r.tasks_left, progress, len(st.failures), st.time_s)
     repair_s, preview_s = mission.estimates()
     decide = np.array([mission.replan_cost_s(), repair_s - st.time_s, preview_s - st.time_s]) / s.time_s
-    out[st.agent_alive, _REPLAN_COST:_BACKGROUND + 1] = np.append(np.clip(decide, 0.0, TIME_CAP),
-                                                                  float(mission.config.replan == "background"))
+    out[st.agent_alive, _REPLAN_COST:_RATIO + 1] = np.concatenate([
+        np.clip(decide, 0.0, TIME_CAP), [float(mission.config.replan == "background"),
+                                         min(mission.planner_ratio(), TIME_CAP)]])
     return out
 
 

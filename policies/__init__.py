@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from policies.adaptive import AdaptivePolicy
 from policies.base import BidPolicy, Policy, feature_index
 from policies.episode import run_episode
 from policies.minmax_auction import MinMaxAuctionPolicy
@@ -26,6 +27,7 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "AdaptivePolicy",
     "POLICY_NAMES",
     "BidPolicy",
     "LearnedPolicy",

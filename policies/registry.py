@@ -1,7 +1,7 @@
 """Policies by name: the strategies an experiment or ``glocal simulate --approach`` can pick.
 
 Built in: ``glocal`` (:class:`~policies.willingness.WillingnessPolicy`), ``planner-only``,
-``minmax-auction``, ``learned`` (the checkpoint shipped in the repo, loaded lazily from
+``minmax-auction``, ``adaptive`` (:class:`~policies.adaptive.AdaptivePolicy`), ``learned`` (the checkpoint shipped in the repo, loaded lazily from
 ``policies.learned``), and any path ending in ``.zip`` (an SB3 checkpoint,
 ``policies.learned.LearnedPolicy.load(path)``). :func:`register_policy` adds one's own.
 """
@@ -12,6 +12,7 @@ import importlib
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from policies.adaptive import AdaptivePolicy
 from policies.base import Policy
 from policies.minmax_auction import MinMaxAuctionPolicy
 from policies.planner_only import PlannerOnlyPolicy
@@ -32,6 +33,7 @@ _FACTORIES: dict[str, PolicyFactory] = {
     "glocal": WillingnessPolicy,
     "planner-only": PlannerOnlyPolicy,
     "minmax-auction": MinMaxAuctionPolicy,
+    "adaptive": AdaptivePolicy,
     "learned": _learned_default,
 }
 CHECKPOINT_SUFFIX = ".zip"

@@ -57,6 +57,7 @@ def test_decision_features_are_bounded_shared_and_zero_for_failed_robots():
                 T = mission.initial.makespan_s
                 assert rows[0, 0] == pytest.approx(500.0 / T, rel=1e-6)
                 assert rows[0, 3] == (replan == "background")
+                assert rows[0, 4] == pytest.approx(1.0)  # the greedy planner against itself
                 repair_s, preview_s = mission.estimates()
                 assert rows[0, 1] == pytest.approx((repair_s - mission.state.time_s) / T, rel=1e-5)
                 assert rows[0, 2] == pytest.approx((preview_s - mission.state.time_s) / T, rel=1e-5)
