@@ -326,9 +326,10 @@ class Mission:
             raise RuntimeError("estimates: no negotiation round is pending")
         if self._estimates is None:
             st, index = self.state, self.pending.failure_index
+            static = self.current_static()  # the capabilities robots hold now
             if self._preview[0] != index:
-                self._preview = (index, decision.replan_preview_s(st, self.static, self.believed_unfinished()))
-            repair = decision.repair_estimate_s(st, self.static, st.orphaned, self.config.insertion)
+                self._preview = (index, decision.replan_preview_s(st, static, self.believed_unfinished()))
+            repair = decision.repair_estimate_s(st, static, st.orphaned, self.config.insertion)
             self._estimates = (repair, self._preview[1])
         return self._estimates
 
