@@ -72,3 +72,52 @@ def test_estimates_need_a_pending_round():
     m = Mission(MissionConfig(n_tasks=10, n_agents=3, n_failures=0, planner="greedy"), 0)
     with pytest.raises(RuntimeError, match="estimates"):
         m.estimates()
+
+
+# --------------------------------------------------------------------------- the adaptive policy
+
+
+def test_adaptive_rule_on_synthetic_observations():
+    from policies import AdaptivePolicy, feature_index
+
+    policy = AdaptivePolicy()
+    obs = np.zeros((3, len(FEATURES)))
+    obs[:, feature_index("has_capability")] = 1.0
+    cols = {name: feature_index(name) for name in DECISION_FEATURES}
+
+    def team(cost, repair, preview, ratio=1.0, background=0.0):
+        o = obs.copy()
+        o[:2, cols["replan_cost"]], o[:2, cols["repair_makespan"]] = cost, repair
+        o[:2, cols["replan_makespan"]], o[:2, cols["planner_ratio"]] = preview, ratio
+        o[:2, cols["background_replan"]] = background
+        o[2] = 0.0  # a robot that has just failed observes zeros
+        return o
+
+    assert (policy.act({f"r{i}": row for i, row in enumerate(team(0.1, 1.0, 0.8))})["r0"] == -1).all()
+    assert policy.calls_planner(team(0.1, 1.0, 0.8)) and not policy.calls_planner(team(0.3, 1.0, 0.8))
+    assert not policy.calls_planner(team(0.1, 1.0, 0.8, ratio=1.2))  # a planner worse than greedy
+    assert not policy.calls_planner(team(0.0, 1.0, 0.5, background=1.0))  # background: repair and plan (both)
+    assert AdaptivePolicy(margin=0.2).calls_planner(team(0.0, 1.0, 0.79)) is True
+    assert AdaptivePolicy(margin=0.2).calls_planner(team(0.0, 1.0, 0.81)) is False
+    bids = policy.bids(team(0.3, 1.0, 0.8))
+    assert (bids[:2] > 0).all()  # the min-max auction's bids
+    with pytest.raises(ValueError, match="margin"):
+        AdaptivePolicy(margin=1.0)
+
+
+@pytest.mark.parametrize("latency", [0.0, 600.0, 5000.0])
+def test_adaptive_takes_the_better_of_repair_and_replan_with_the_greedy_planner(latency):
+    """One failure, every reply seen, the greedy planner (planner_ratio = 1, preview exact): adaptive's makespan
+    is exactly the smaller of the min-max repair's and the blocking re-plan's."""
+    from policies import make_policy, run_episode
+
+    chose = set()
+    for seed in range(10):
+        env = glocal_env.parallel_env(config=small(seed, n_failures=1, reply_model="all", planner_latency_s=latency))
+        got = run_episode(env, make_policy("adaptive"), seed=seed)
+        repair = run_episode(env, make_policy("minmax-auction"), seed=seed).makespan_s
+        replan = run_episode(env, make_policy("planner-only"), seed=seed).makespan_s
+        assert got.makespan_s == pytest.approx(min(repair, replan), rel=1e-9)
+        chose.add(got.planner_calls)
+    if latency == 0.0:
+        assert chose == {0, 1}, "both choices occur"
