@@ -2,45 +2,95 @@
 
 Each sub-command module exposes ``add_parser(subparsers)``, which registers its
 arguments and sets ``func`` (called with the parsed namespace, returns an exit code).
+
+Start-up stays fast: only the module of the sub-command that runs is imported (and it
+imports numpy, numba kernels, torch, SB3, Ray, OR-Tools only when the command runs), so
+``glocal --help`` and an argument error import none of them. A missing optional
+dependency ends in one line naming the extra to install.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
+from typing import NamedTuple
 
-# sub-command -> module that defines it
+
+class Command(NamedTuple):
+    module: str  # defines add_parser(subparsers), which registers this sub-command
+    help: str
+
+
 COMMANDS = {
-    "plan": "planners.command",
-    "simulate": "glocal_env.simulate_command",
-    "experiment": "train.experiment_command",
-    "train": "train.rl_command",
-    "evaluate": "train.rl_command",
+    "plan": Command("planners.command", "plan a scenario with one planner"),
+    "simulate": Command("glocal_env.simulate_command", "run one mission with failures under one re-allocation approach"),
+    "experiment": Command("train.experiment_command",
+                          "rerun the paper's study: approaches x tasks x failures x repetitions, stats and figures"),
+    "train": Command("train.rl_command", "train a PPO bidding policy (needs the rl extra)"),
+    "evaluate": Command("train.rl_command", "compare a policy or checkpoint with glocal and minmax-auction"),
 }
 
+EXTRAS = {"torch": "rl", "stable_baselines3": "rl", "sb3_contrib": "rl", "ray": "ray", "ortools": "ortools"}
+"""Top-level module of an optional dependency -> the extra of ``pyproject.toml`` that installs it."""
 
-def build_parser() -> argparse.ArgumentParser:
+
+def missing_extra(exc: BaseException) -> str | None:
+    """The one-line hint for an ImportError of an optional dependency, else None."""
+    name = getattr(exc, "name", None) or ""
+    extra = EXTRAS.get(name.split(".")[0])
+    if extra is None:
+        return None
+    return f"needs the '{extra}' extra (no module named {name!r}): pip install 'glocal[{extra}]'"
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The sub-command named in ``argv`` (the first non-option word), if it is one."""
+    for arg in argv:
+        if not arg.startswith("-"):
+            return arg if arg in COMMANDS else None
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``glocal`` parser with full arguments for the sub-command named in ``argv``.
+
+    The other sub-commands are registered by name and help only (their modules are not
+    imported); ``argv=None`` reads ``sys.argv``. Pass ``list(COMMANDS)``-style argv to get
+    one command in full, e.g. ``build_parser(["plan"])``.
+    """
+    argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="glocal", description="Multi-robot mission re-planning under robot failures.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for module_name in dict.fromkeys(COMMANDS.values()):
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name and (exc.name == module_name or module_name.startswith(exc.name + ".")):
-                continue  # sub-command not built yet
-            raise
-        module.add_parser(sub)
+    chosen = _command_of(argv)
+    if chosen is not None:
+        import importlib
+
+        importlib.import_module(COMMANDS[chosen].module).add_parser(sub)
+    for name, command in COMMANDS.items():
+        if name not in sub.choices:
+            sub.add_parser(name, help=command.help, description=command.help)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    chosen = _command_of(argv) or "glocal"
+    try:
+        parser = build_parser(argv)
+    except ImportError as exc:
+        hint = missing_extra(exc)
+        if hint is None:
+            raise
+        print(f"glocal {chosen}: error: {hint}", file=sys.stderr)
+        return 2
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ValueError, TypeError, FileNotFoundError) as exc:
         print(f"glocal {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        print(f"glocal {args.command}: error: {missing_extra(exc) or exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # e.g. `glocal plan ... | head`
         sys.stderr.close()

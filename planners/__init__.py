@@ -11,11 +11,21 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planners.problem import Plan, PlanningState, check_routes, make_plan
+if TYPE_CHECKING:
+    from planners.problem import Plan, PlanningState
+
+_LAZY = ("Plan", "PlanningState", "check_routes", "make_plan")  # from planners.problem (numba), on first use
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module("planners.problem"), name)
+    raise AttributeError(f"module 'planners' has no attribute {name!r}")
+
 
 # name -> "module:function"; each function is f(state, *, seed, population, generations, time_limit_s, warm_start)
 _REGISTRY = {
@@ -80,6 +90,8 @@ def plan(
         seed: int or ``numpy.random.Generator`` for the planner's random draws.
         warm_start: a feasible plan for ``state`` (routes of global task ids) to seed the search.
     """
+    from planners.problem import check_routes
+
     cfg = as_config(planner)
     if warm_start is not None:
         check_routes(state, warm_start)

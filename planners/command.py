@@ -17,11 +17,14 @@ import argparse
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from glocal_env.scenario import Scenario, generate_scenario
 from glocal_env.scenario_io import load_scenario, read_ectsp, read_tsplib, save_scenario
-from planners import PLANNER_NAMES, Plan, PlannerConfig, PlanningState, plan
+from planners import PLANNER_NAMES, PlannerConfig, plan
+
+if TYPE_CHECKING:
+    from planners.problem import Plan
 
 
 def _number(cast: type, low: float, strict: bool, what: str):
@@ -127,6 +130,8 @@ def _write(option: str, path: Path, write: Callable[[Path], Any]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``glocal plan``; returns the exit code."""
+    from planners.problem import PlanningState
+
     scenario = scenario_from_args(args)
     config = PlannerConfig(args.planner, population=args.population, generations=args.generations,
                            time_limit_s=args.time_limit)

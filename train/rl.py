@@ -23,12 +23,13 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from train.vec_env import ParallelVecEnv
+if TYPE_CHECKING:
+    from train.vec_env import ParallelVecEnv
 
 
 @dataclass(frozen=True)
@@ -243,6 +244,8 @@ class MissionMixture(ParallelEnv):
 
 def make_vec_env(config: TrainConfig, seed: int) -> ParallelVecEnv:
     """``config.n_envs`` mission-mixture copies behind one VecEnv, seeded with ``seed``."""
+    from train.vec_env import ParallelVecEnv  # stable-baselines3 (the rl extra)
+
     return ParallelVecEnv([functools.partial(MissionMixture, config)] * config.n_envs, seed=seed)
 
 
