@@ -30,6 +30,9 @@ COMMANDS = {
     "evaluate": Command("train.rl_command", "compare a policy or checkpoint with glocal and minmax-auction"),
 }
 
+PLUGIN_COMMANDS = ("simulate", "experiment", "evaluate")
+"""Sub-commands that take ``--import MODULE`` (policies registered by a local module)."""
+
 EXTRAS = {"torch": "rl", "stable_baselines3": "rl", "sb3_contrib": "rl", "ray": "ray", "ortools": "ortools"}
 """Top-level module of an optional dependency -> the extra of ``pyproject.toml`` that installs it."""
 
@@ -66,6 +69,13 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         import importlib
 
         importlib.import_module(COMMANDS[chosen].module).add_parser(sub)
+        for name in PLUGIN_COMMANDS:
+            if name in sub.choices:
+                sub.choices[name].add_argument(
+                    "--import", dest="imports", action="append", default=[], metavar="MODULE",
+                    help="import MODULE (a module name, or a .py file) first: the policies it registers with "
+                         "policies.register_policy can be used by name, also in the experiment's workers; "
+                         "installed plug-ins (entry points 'glocal.policies') need no option. Repeatable.")
     for name, command in COMMANDS.items():
         if name not in sub.choices:
             sub.add_parser(name, help=command.help, description=command.help)
@@ -85,6 +95,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "imports", None):
+            from policies.registry import factory_of, import_policies
+
+            args.policies = {name: factory_of(name) for spec in args.imports for name in import_policies(spec)}
         return int(args.func(args) or 0)
     except (ValueError, TypeError, FileNotFoundError) as exc:
         print(f"glocal {args.command}: error: {exc}", file=sys.stderr)

@@ -3,13 +3,29 @@
 Built in: ``glocal`` (:class:`~policies.willingness.WillingnessPolicy`), ``planner-only``,
 ``minmax-auction``, ``adaptive`` (:class:`~policies.adaptive.AdaptivePolicy`), ``learned`` (the checkpoint shipped in the repo, loaded lazily from
 ``policies.learned``), and any path ending in ``.zip`` (an SB3 checkpoint,
-``policies.learned.LearnedPolicy.load(path)``). :func:`register_policy` adds one's own.
+``policies.learned.LearnedPolicy.load(path)``). One's own policies join by name in three ways:
+
+- :func:`register_policy` in Python;
+- a module that calls it, imported with :func:`import_policies` (``--import MODULE`` on the
+  command line: a dotted module name, looked up on ``sys.path`` and the current folder, or
+  a ``.py`` file);
+- an installed distribution that declares an entry point in the group
+  :data:`ENTRY_POINT_GROUP` (``glocal.policies``), name = policy name, value =
+  ``"module:factory"``; it is loaded on first use, in any process (experiment workers too)::
+
+      [project.entry-points."glocal.policies"]
+      least-loaded = "my_package.policies:LeastLoaded"
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import os
+import sys
 from collections.abc import Callable, Iterator, Sequence
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 from policies.adaptive import AdaptivePolicy
@@ -37,25 +53,40 @@ _FACTORIES: dict[str, PolicyFactory] = {
     "learned": _learned_default,
 }
 CHECKPOINT_SUFFIX = ".zip"
+ENTRY_POINT_GROUP = "glocal.policies"
+"""The entry-point group installed packages use to add policies (see the module doc)."""
+
+
+@cache
+def _entry_points() -> dict[str, Any]:
+    """Policy name -> ``importlib.metadata.EntryPoint`` of the installed plug-ins (scanned once)."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _names() -> tuple[str, ...]:
+    return tuple(dict.fromkeys([*_FACTORIES, *_entry_points()]))
 
 
 class _Names(Sequence):
-    """A live, read-only view of the registered names (includes later registrations)."""
+    """A live, read-only view of the policy names: built in, registered (also later) and
+    installed plug-ins (entry points, discovered on first use of this view)."""
 
     def __getitem__(self, i):  # type: ignore[override]
-        return tuple(_FACTORIES)[i]
+        return _names()[i]
 
     def __len__(self) -> int:
-        return len(_FACTORIES)
+        return len(_names())
 
     def __iter__(self) -> Iterator[str]:
-        return iter(tuple(_FACTORIES))
+        return iter(_names())
 
     def __contains__(self, name: object) -> bool:
-        return name in _FACTORIES
+        return name in _FACTORIES or name in _entry_points()
 
     def __repr__(self) -> str:
-        return repr(tuple(_FACTORIES))
+        return repr(_names())
 
 
 POLICY_NAMES: Sequence[str] = _Names()
@@ -86,10 +117,75 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         raise TypeError(f"policy: expected a name or a checkpoint path, got {type(name).__name__}")
     if name.endswith(CHECKPOINT_SUFFIX):
         policy = _learned_checkpoint(name, **kwargs)
-    elif name in _FACTORIES:
-        policy = _FACTORIES[name](**kwargs)
     else:
-        raise ValueError(f"policy: unknown policy {name!r}; known: {', '.join(_FACTORIES)}, or a *{CHECKPOINT_SUFFIX} checkpoint path")
+        policy = factory_of(name)(**kwargs)
     if not (callable(getattr(policy, "act", None)) and callable(getattr(policy, "reset", None))):
         raise TypeError(f"policy: the factory for {name!r} returned {type(policy).__name__}, which has no act()/reset()")
     return policy
+
+
+def factory_of(name: str) -> PolicyFactory:
+    """The factory registered as ``name``, loading an installed plug-in's entry point on first use.
+
+    Raises:
+        ValueError: no such policy, or its entry point does not load (naming the entry point).
+    """
+    if name in _FACTORIES:
+        return _FACTORIES[name]
+    ep = _entry_points().get(name)
+    if ep is None:
+        raise ValueError(f"policy: unknown policy {name!r}; known: {', '.join(_names())}, or a "
+                         f"*{CHECKPOINT_SUFFIX} checkpoint path (own policies: register_policy, --import MODULE, "
+                         f"or an entry point in the {ENTRY_POINT_GROUP!r} group)")
+    dist = getattr(getattr(ep, "dist", None), "name", None)
+    where = f"entry point {ep.name} = {ep.value!r}" + (f" of {dist}" if dist else "") + f" ({ENTRY_POINT_GROUP})"
+    try:
+        factory = ep.load()
+    except Exception as exc:  # an ImportError, AttributeError ... inside the plug-in
+        raise ValueError(f"policy: {where} does not load: {type(exc).__name__}: {exc}") from exc
+    if not callable(factory):
+        raise ValueError(f"policy: {where} is a {type(factory).__name__}, not a Policy class or factory")
+    _FACTORIES[name] = factory
+    return factory
+
+
+def import_policies(spec: str) -> list[str]:
+    """Import a module that registers policies; return the names it registered (new or replaced).
+
+    ``spec`` is a dotted module name (looked up on ``sys.path``, then in the current
+    folder, as ``python -m`` would) or the path of a ``.py`` file (imported under its file
+    name, its folder put first on ``sys.path``). The folder also goes on ``PYTHONPATH``, so
+    that the experiment's worker processes (``spawn``, a local Ray) import the module by the
+    same name when they unpickle its policy factories.
+
+    Raises:
+        ValueError: the module or file does not exist or fails to import (naming it).
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError(f"--import: expected a module name or a .py file, got {spec!r}")
+    path = Path(spec)
+    if spec.endswith(".py") or os.sep in spec or (os.altsep and os.altsep in spec):
+        if not path.is_file():
+            raise ValueError(f"--import: no such file {spec}")
+        folder, module_name = str(path.resolve().parent), path.stem
+    else:
+        folder, module_name = None, spec
+        if importlib.util.find_spec(spec.split(".")[0]) is None:
+            folder = os.getcwd()
+    if folder is not None:
+        if folder not in sys.path:
+            sys.path.insert(0, folder)
+        parts = os.environ.get("PYTHONPATH", "").split(os.pathsep) if os.environ.get("PYTHONPATH") else []
+        if folder not in parts:
+            os.environ["PYTHONPATH"] = os.pathsep.join([folder, *parts])
+    before = dict(_FACTORIES)
+    try:
+        importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name == module_name or module_name.startswith(f"{exc.name}."):
+            raise ValueError(f"--import: no module named {module_name!r} (on sys.path or in {os.getcwd()})") from None
+        raise ValueError(f"--import {spec}: {type(exc).__name__}: {exc}") from exc
+    except Exception as exc:
+        raise ValueError(f"--import {spec}: {type(exc).__name__}: {exc}") from exc
+    return [n for n, f in _FACTORIES.items() if before.get(n) is not f]
+

@@ -144,7 +144,8 @@ def run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the workers too, like Ctrl-C
     try:
         rows = run_experiment(config, out, executor=args.executor, workers=args.workers,
-                              ray_address=args.ray_address, progress=not args.no_progress)
+                              ray_address=args.ray_address, progress=not args.no_progress,
+                              policies=getattr(args, "policies", None))
     except KeyboardInterrupt:
         print(f"\ninterrupted: finished missions are in {out / 'results.csv'}; rerun the same command to resume",
               file=sys.stderr)

@@ -112,7 +112,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
                               failures=tuple(args.failures), reps=args.reps, seed=args.seed,
                               planners=(args.planner,),
                               budgets={args.planner: (args.population, args.generations)})
-    rows = run_experiment(config, args.out, executor=args.executor, workers=args.workers)
+    rows = run_experiment(config, args.out, executor=args.executor, workers=args.workers,
+                          policies=getattr(args, "policies", None))
     write_outputs(args.out, rows, approaches, reference=baselines[0] if baselines else "planner-only")
     mine = [r for r in rows if r["approach"] in (str(args.policy), *baselines)]
     table = [c for b in baselines for c in stats.compare(mine, b) if c["approach"] == str(args.policy)]
