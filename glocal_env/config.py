@@ -96,7 +96,7 @@ class MissionConfig:
             executing robot qualifies as the next victim: every failure is injected, as in
             the paper, unless no robot is executing. That value is capped at the most the
             generator can give (``n_agents * min(2, n_capabilities) // n_capabilities``, robots
-            holding at most two capabilities; not below 2), where fewer failures may be
+            holding at most two capabilities; not below 1), where fewer failures may be
             injectable. :attr:`holders_per_capability` is the value used.
         scenario: a fixed :class:`Scenario`; ``None`` draws one per mission seed with
             :func:`~glocal_env.scenario.generate_scenario`.
@@ -235,7 +235,7 @@ class MissionConfig:
             return self.min_holders
         k = self.n_capabilities
         most = self.n_agents * min(_GENERATED_CAPABILITIES_PER_AGENT, k) // k
-        return min(max(2, self.count("full") + self.count("partial") + 1), max(2, most))
+        return min(max(2, self.count("full") + self.count("partial") + 1), max(1, most))
 
     def with_(self, **changes: Any) -> MissionConfig:
         """A validated copy with some fields changed."""

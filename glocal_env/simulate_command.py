@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from glocal_env.state import MissionResult
 from policies import POLICY_NAMES, make_policy, run_episode
 
 RENDER_SUFFIXES = (".png", ".gif")
+DEFAULT_RENDER = Path("runs") / "simulate" / "mission.gif"  # runs/ is git-ignored
 
 
 def add_parser(subparsers: Any) -> None:
@@ -49,8 +51,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--replan", choices=REPLAN_MODES, default=None,
                    help="blocking: the team idles while the planner runs (the paper's, default); "
                         "background: it repairs locally and keeps working, the plan is adopted if shorter")
-    p.add_argument("--render", type=Path, default=None, metavar="FILE",
-                   help="write the mission as FILE.png (final frame) or FILE.gif (a frame per decision)")
+    p.add_argument("--render", type=Path, nargs="?", default=None, const=DEFAULT_RENDER, metavar="FILE",
+                   help="write the mission as FILE.png (final frame) or FILE.gif (a frame per decision); "
+                        f"without FILE: {DEFAULT_RENDER} (folders are created)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     p.set_defaults(func=run)
 
@@ -74,7 +77,8 @@ def _summary(args: argparse.Namespace, result: MissionResult) -> str:
     lines = [
         f"approach {args.approach}, seed {args.seed}: makespan {r.makespan_s:.1f} s "
         f"(initial plan {r.initial_makespan_s:.1f} s)",
-        f"failures {r.failures_injected}: local repairs {r.local_repairs}, planner calls {r.planner_calls}"
+        f"failures {r.failures_injected} of {r.failures_injected + r.failures_not_injected}: "
+        f"local repairs {r.local_repairs}, planner calls {r.planner_calls}"
         + (f"; background plans {r.plans_requested}: adopted {r.plans_adopted}, rejected {r.plans_rejected}, "
            f"discarded {r.plans_discarded}" if r.plans_requested else ""),
         f"tasks completed {r.tasks_completed}, repeated {r.repeated_tasks}, "
@@ -97,8 +101,15 @@ def run(args: argparse.Namespace) -> int:
     else:
         from glocal_env.viewer import save_mission_animation
 
+        args.render.parent.mkdir(parents=True, exist_ok=True)
         result = save_mission_animation(env, policy, args.render, seed=args.seed)
     env.close()
+    if result.failures_not_injected:
+        print(f"glocal simulate: warning: {result.failures_not_injected} of {args.failures} failures were not "
+              f"injected: before the mission ended no robot qualified (a victim is executing and leaves every "
+              f"unfinished task a capable live robot); failures_not_injected in --json; try more robots or fewer "
+              f"failures",
+              file=sys.stderr)
     if args.json:
         print(json.dumps({"approach": args.approach, "seed": args.seed, **result.to_dict()}))
     else:

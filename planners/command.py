@@ -92,8 +92,13 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     if not needs_agents and args.agents is not None:
         raise ValueError("--agents: only with --tasks or --tsplib (a file fixes its own agents)")
     if args.tasks is not None:
+        from glocal_env.config import MissionConfig
+
         k = 3 if args.capabilities is None else args.capabilities
-        return generate_scenario(args.tasks, args.agents, k, seed=args.seed)
+        # the simulator's rule: 2 holders per capability, capped at what the generator can give
+        holders = MissionConfig(n_tasks=args.tasks, n_agents=args.agents, n_capabilities=k,
+                                n_failures=0).holders_per_capability
+        return generate_scenario(args.tasks, args.agents, k, seed=args.seed, min_holders=holders)
     if args.scenario is not None:
         return load_scenario(args.scenario)
     if args.ectsp is not None:

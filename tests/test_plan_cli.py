@@ -48,6 +48,17 @@ def test_generated_scenario_matches_python_api(capsys) -> None:
     assert record["scenario"] == sc.name
 
 
+def test_too_few_robots_for_two_holders_caps_min_holders_as_the_simulator(capsys) -> None:
+    """2 robots with at most 2 of 3 capabilities cannot give every capability 2 holders: the
+    generator would refuse; plan (like the simulator) caps min_holders at 1."""
+    record = run_json(capsys, "--tasks", "4", "--agents", "2", "--planner", "greedy")
+    with pytest.raises(ValueError, match="min_holders"):
+        generate_scenario(4, 2, 3, seed=0)
+    sc = generate_scenario(4, 2, 3, seed=0, min_holders=1)
+    assert_plan_of(record, sc, "greedy")
+    assert record["routes"] == plan(PlanningState.initial(sc), "greedy", seed=0).to_dict()["routes"]
+
+
 def test_seed_changes_the_generated_scenario(capsys) -> None:
     a = run_json(capsys, "--tasks", "12", "--agents", "3", "--seed", "1", "--planner", "greedy")
     b = run_json(capsys, "--tasks", "12", "--agents", "3", "--seed", "2", "--planner", "greedy")

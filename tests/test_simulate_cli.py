@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -80,3 +81,41 @@ def test_subprocess_json(tmp_path):
     got = json.loads(proc.stdout)
     env = glocal_env.parallel_env(n_tasks=20, n_agents=4, n_failures=2, planner="greedy")
     assert got["makespan_s"] == run_episode(env, make_policy("glocal"), seed=5).makespan_s  # same result in another process
+
+
+def test_failures_not_injected_are_said(capsys):
+    """10 robots cannot lose 9 under the victim rule: the shortfall is a warning and a JSON field."""
+    assert main(["simulate", "--tasks", "50", "--agents", "10", "--failures", "9", "--planner", "greedy", "--json"]) == 0
+    captured = capsys.readouterr()
+    got = json.loads(captured.out)
+    assert got["failures_not_injected"] >= 1 and got["failures_injected"] + got["failures_not_injected"] == 9
+    warning = captured.err.strip().splitlines()
+    assert len(warning) == 1 and warning[0].startswith("glocal simulate: warning: ")
+    assert f"{got['failures_not_injected']} of 9 failures were not injected" in warning[0]
+    assert main(["simulate", *SMALL]) == 0  # every failure injected: no warning, "2 of 2"
+    captured = capsys.readouterr()
+    assert not captured.err and "failures 2 of 2:" in captured.out
+
+
+def test_two_robots_three_capabilities_run():
+    """The generator cannot give 3 capabilities 2 holders each with 2 robots: the simulator caps
+    min_holders at 1 (as documented) instead of refusing."""
+    env = glocal_env.parallel_env(n_tasks=4, n_agents=2, n_failures=0, planner="greedy")
+    assert run_episode(env, make_policy("glocal"), seed=0).tasks_completed == 4
+
+
+def test_render_without_a_file_goes_to_an_ignored_folder(capsys, tmp_path, monkeypatch):
+    from glocal_env.simulate_command import DEFAULT_RENDER
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", *SMALL, "--render"]) == 0
+    assert f"wrote {DEFAULT_RENDER}" in capsys.readouterr().out
+    with Image.open(tmp_path / DEFAULT_RENDER) as img:
+        assert img.format == "GIF"
+    root = Path(__file__).resolve().parents[1]
+    if not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    paths = [str(DEFAULT_RENDER), "mission.gif", "mission.png", "s.json", "plan.json"]
+    proc = subprocess.run(["git", "-C", str(root), "check-ignore", *paths], capture_output=True, text=True,
+                          check=False)
+    assert proc.stdout.split() == paths  # every file the README's examples write is git-ignored
