@@ -267,3 +267,26 @@ def raw_env(**config: Any):
 def env(**config: Any):
     """The AEC environment with PettingZoo's standard wrappers for Box actions."""
     return wrappers.OrderEnforcingWrapper(wrappers.ClipOutOfBoundsWrapper(raw_env(**config)))
+
+
+ENV_ID = "glocal/mission-v0"
+"""PettingZoo registry id: once this module is imported, ``pettingzoo.make("parallel", ENV_ID, **config)``
+gives :func:`parallel_env` and ``pettingzoo.make("aec", ENV_ID, **config)`` gives :func:`env`."""
+
+
+def register_env() -> bool:
+    """Register :data:`ENV_ID` in PettingZoo's registry (done on import); ``False`` when the
+    installed PettingZoo has no registry (``pettingzoo.register``; older releases have none)."""
+    import pettingzoo
+
+    register = getattr(pettingzoo, "register", None)
+    if register is None:
+        return False
+    for kind, entry_point in (("parallel", f"{__name__}:parallel_env"), ("aec", f"{__name__}:env")):
+        registries = getattr(pettingzoo, f"{kind}_registry", {})
+        if ENV_ID not in registries:
+            register(kind, ENV_ID, entry_point)
+    return True
+
+
+register_env()

@@ -80,6 +80,7 @@ def test_core_commands_run_without_extras(core_env, tmp_path):
                 "--tasks", "8", "--agents", "4", "--failures", "1", "--reps", "2", "--out", str(tmp_path / "ev"))
     assert ev.returncode == 0, ev.stderr
     assert (tmp_path / "ev" / "evaluate.csv").is_file()
+    assert f"in {tmp_path / 'ev'}; wrote evaluate.csv, summary.csv" in ev.stdout  # says where it wrote
 
 
 @pytest.mark.parametrize("args, extra", [
@@ -96,6 +97,7 @@ def test_a_command_that_needs_an_extra_says_which_in_one_line(core_env, tmp_path
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert lines[0].startswith(f"glocal {args[0]}: error: ") and f"glocal[{extra}]" in lines[0], lines[0]
+    assert not (tmp_path / "ray").exists()  # refused before the output folder is made
 
 
 def _imported_by(*argv: str) -> set[str]:
@@ -124,3 +126,38 @@ def test_start_up_imports_no_heavy_library(argv, allowed):
     """Start-up stays fast (benchmarks/bench_startup.py): numba kernels, scipy, matplotlib, torch,
     SB3, Ray and OR-Tools are imported only by the command that runs."""
     assert _imported_by(*argv) <= allowed
+
+
+@pytest.mark.parametrize("argv", [
+    ["experiment", "--preset", "smoke", "--executor", "foo"],
+    ["experiment", "--preset", "smoke", "--workers", "0"],
+    ["evaluate", "--policy", "glocal", "--executor", "foo"],
+    ["evaluate", "--policy", "glocal", "--executor", "process", "--workers", "0"],
+])
+def test_bad_executor_options_write_nothing(tmp_path, capsys, argv):
+    from glocal_env.cli import main
+
+    out = tmp_path / "out"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ("executor" in err or "workers" in err)
+    assert not out.exists()
+
+
+def test_one_list_convention_for_experiment_evaluate_and_train():
+    """Space-separated lists everywhere (argparse nargs), as `glocal experiment --help` shows."""
+    from glocal_env.cli import build_parser
+
+    def parse(*argv):
+        return build_parser(list(argv)).parse_args(list(argv))
+
+    exp = parse("experiment", "--tasks", "50", "100", "--failures", "1", "2", "--approaches", "glocal", "mine")
+    ev = parse("evaluate", "--policy", "p.zip", "--tasks", "50", "100", "--failures", "1", "2",
+               "--baselines", "glocal", "mine")
+    assert exp.tasks == ev.tasks == [50, 100] and exp.failures == ev.failures == [1, 2]
+    assert exp.approaches == ev.baselines == ["glocal", "mine"]
+    tr = parse("train", "--tasks", "50", "100", "--failures", "1", "2", "--planners", "greedy", "ga:100x1000")
+    assert tr.tasks == [50, 100] and tr.failures == [1, 2] and tr.planners == ["greedy", "ga:100x1000"]
+    for command in (["experiment"], ["evaluate", "--policy", "p.zip"], ["train"]):
+        with pytest.raises(SystemExit):
+            parse(*command, "--tasks", "50,100")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, render_test, seed_test
@@ -27,8 +29,30 @@ def test_parallel_api():
 
 
 def test_aec_api_and_seed():
-    api_test(glocal_env.env(**KW), num_cycles=100)
+    # api_test warns "Observation numpy array is all zeros" for the observation of a robot that has
+    # failed (by design, see glocal_v0: a failed robot observes zeros from the moment it fails, and
+    # the AEC wrapper still shows it once before its termination); checked just below, so silenced here.
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Observation numpy array is all zeros", category=UserWarning)
+        api_test(glocal_env.env(**KW), num_cycles=100)
     seed_test(lambda: glocal_env.env(**KW), num_cycles=100)
+
+
+def test_all_zero_observations_are_failed_robots_or_the_end():
+    """What api_test's "all zeros" warning sees: only a failed robot, or every robot once nothing is negotiated."""
+    zeros = 0
+    for seed in range(3):
+        env = glocal_env.env(**KW)
+        env.reset(seed=seed)
+        for agent in env.agent_iter(400):
+            obs, _, term, trunc, info = env.last()
+            if not obs.any():
+                zeros += 1
+                assert info["fsm_state"] == "failed" or env.unwrapped.mission.pending is None, (seed, agent)
+            else:
+                assert info["fsm_state"] != "failed"
+            env.step(None if term or trunc else env.action_space(agent).sample())
+    assert zeros > 0  # the case api_test warns about does occur
 
 
 def test_render():
@@ -156,3 +180,23 @@ def test_observations_stay_in_finite_bounds(obs_mode):
                 break
             obs, *_ = env.step(nearest(env, {a: o if obs_mode == "vector" else o["features"]
                                              for a, o in obs.items() if a in env.agents}))
+
+
+def test_pettingzoo_make_by_id(monkeypatch):
+    import pettingzoo
+
+    from glocal_env import glocal_v0
+
+    if not hasattr(pettingzoo, "register"):  # an older PettingZoo without a registry: nothing to register
+        assert glocal_v0.register_env() is False
+        return
+    par = pettingzoo.make("parallel", "glocal/mission-v0", **KW)
+    assert isinstance(par, glocal_v0.GlocalParallelEnv) and par.metadata["name"] == "glocal_v0"
+    obs, _ = par.reset(seed=1)
+    assert set(obs) == set(par.possible_agents)
+    aec = pettingzoo.make("aec", "glocal/mission-v0", **KW)
+    aec.reset(seed=1)
+    assert aec.agent_selection in aec.possible_agents
+    assert glocal_v0.register_env() is True  # again: no duplicate, no warning
+    monkeypatch.delattr(pettingzoo, "register")
+    assert glocal_v0.register_env() is False  # degrades cleanly without a registry

@@ -160,3 +160,15 @@ def test_there_are_blocks_and_the_parser_reads_directives():
         parse_readme("<!-- readme-test: skip -->\n```python\n```\n")
     with pytest.raises(AssertionError, match="unknown directive"):
         parse_readme("<!-- readme-test: maybe -->\n```python\n```\n")
+
+
+def test_ci_runs_the_quick_start_then_the_linter_then_the_tests():
+    """.ci/run installs as the README's quick start says, runs `ruff check .`, then the suite."""
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()
+          if line.strip() and not line.lstrip().startswith("#")]
+    quick = next(b for b in BLOCKS if b.lang == "bash")  # the quick start: install + main job, then the tests
+    install, tests = [line for line in quick.code.splitlines() if line.strip()]
+    assert "pip install" in install and tests == "python -m pytest"
+    pip = next(line for line in ci if line.startswith("pip install"))
+    assert pip in install  # the same install command
+    assert ci.index("ruff check .") < ci.index("python -m pytest")

@@ -100,3 +100,19 @@ def test_break_even_latency():
     (sweep,) = stats.latency_sweep(comparison)
     # mean differences -3.4 at 0 s, +3.4 at 20 s -> crossing at 10 s
     assert sweep["latencies"] == 2 and sweep["break_even_latency"] == pytest.approx(10.0)
+
+
+def test_fig4_says_its_error_bars_are_one_std(tmp_path, monkeypatch):
+    from train import figures
+
+    seen = {}
+
+    def keep(fig, path, title):
+        seen["title"] = title
+        return path
+
+    monkeypatch.setattr(figures, "_save", keep)
+    summary = [{"n_tasks": 50, "n_agents": 10, "failures": f, "approach": a, "makespan_mean": 10.0 + f,
+                "makespan_std": 2.0} for f in (0, 1) for a in ("glocal", "planner-only")]
+    figures.fig4_mean_makespan(summary, ["glocal", "planner-only"], tmp_path / "fig4.png")
+    assert "error bars: \u00b11 standard deviation" in seen["title"]

@@ -88,8 +88,12 @@ class RayExecutor:
     """Runs jobs as Ray tasks, on a cluster (``address`` / ``$RAY_ADDRESS``) or a local Ray."""
 
     def __init__(self, workers: int | None = None, address: str | None = None) -> None:
+        import importlib.util
+
         self.workers = _check_workers(workers)
         self.address = address or os.environ.get("RAY_ADDRESS") or None
+        if importlib.util.find_spec("ray") is None:  # said before anything is written
+            raise ValueError("executor: 'ray' needs the ray package (pip install 'glocal[ray]')")
         self._started = False
 
     def __enter__(self) -> RayExecutor:

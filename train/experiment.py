@@ -439,6 +439,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | str, *, executor: s
     unknown = [p for p in config.planners if p not in PLANNER_NAMES]
     if unknown:
         raise ValueError(f"planners: unknown planner {unknown[0]!r}; choose from {', '.join(PLANNER_NAMES)}")
+    pool = make_executor(executor, workers, ray_address)  # a bad executor or worker count: refused before writing
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     results = out / RESULTS_FILE
@@ -446,7 +447,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | str, *, executor: s
     old = read_results(results)
     jobs = plan_jobs(config, (key_of(r) for r in old), policies)
     total = sum(len(j.missions) for j in jobs)
-    with make_executor(executor, workers, ray_address) as pool, ResultsWriter(results) as writer:
+    with pool, ResultsWriter(results) as writer:
         from tqdm.auto import tqdm
 
         with tqdm(total=total, unit="mission", disable=not progress or total == 0, smoothing=0.1,

@@ -62,7 +62,7 @@ def fig4_mean_makespan(summary: Sequence[Row], approaches: Sequence[str], path: 
         ax.set_ylabel("mean makespan [s]")
         ax.set_title(_label(inst))
     axes[0][0].legend(fontsize="small")
-    return _save(fig, path, "Mean makespan per approach")
+    return _save(fig, path, "Mean makespan per approach (error bars: \u00b11 standard deviation)")
 
 
 def fig5_distributions(rows: Sequence[Row], approaches: Sequence[str], path: Path) -> Path:

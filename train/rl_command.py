@@ -1,7 +1,9 @@
 """``glocal train`` (PPO over glocal_v0, see :mod:`train.rl`) and ``glocal evaluate --policy PATH``.
 
-``glocal evaluate`` is a shortcut for ``glocal experiment --approaches glocal,minmax-auction,PATH``
+``glocal evaluate`` is a shortcut for ``glocal experiment --approaches glocal minmax-auction PATH``
 on one cell (default n=100, m=10, 3 failures, 30 reps): same runner, seeds and statistics.
+Lists are space-separated, as in ``glocal experiment`` (``--tasks 50 100 150``); ``--net-arch 64,64``
+is one value (an architecture).
 """
 
 from __future__ import annotations
@@ -28,11 +30,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                               description="Train one PPO policy shared by all robots on glocal_v0 missions.")
     p.add_argument("--out", type=Path, default=Path("runs/ppo"), help="output directory (default runs/ppo)")
     p.add_argument("--steps", type=int, default=d.total_steps, help=f"robot-steps to train (default {d.total_steps})")
-    p.add_argument("--tasks", type=_ints, default=d.tasks, help="task counts drawn per episode, e.g. 50,100,150")
-    p.add_argument("--failures", type=_ints, default=d.failures, help="failure counts drawn per episode, e.g. 1,2,3")
+    p.add_argument("--tasks", nargs="+", type=int, default=d.tasks, metavar="N",
+                   help=f"task counts drawn per episode (default {' '.join(map(str, d.tasks))})")
+    p.add_argument("--failures", nargs="+", type=int, default=d.failures, metavar="F",
+                   help=f"failure counts drawn per episode (default {' '.join(map(str, d.failures))})")
     p.add_argument("--agents", type=int, default=d.agents, help=f"robots (default {d.agents})")
-    p.add_argument("--planners", default=",".join(d.planners),
-                   help=f"planner specs drawn per episode, NAME or ga:POPxGEN (default {','.join(d.planners)})")
+    p.add_argument("--planners", nargs="+", default=d.planners, metavar="SPEC",
+                   help=f"planner specs drawn per episode, NAME or ga:POPxGEN (default {' '.join(d.planners)})")
     p.add_argument("--envs", type=int, default=d.n_envs, help=f"env copies (default {d.n_envs})")
     p.add_argument("--n-steps", type=int, default=d.n_steps, help=f"PPO rollout steps per slot (default {d.n_steps})")
     p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"PPO minibatch (default {d.batch_size})")
@@ -66,17 +70,19 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run_train)
 
     e = subparsers.add_parser("evaluate", help="compare a checkpoint with glocal and minmax-auction",
-                              description="Shortcut for `glocal experiment --approaches glocal,minmax-auction,PATH`.")
+                              description="Shortcut for `glocal experiment --approaches glocal minmax-auction PATH` "
+                              "on one cell; writes its outputs and evaluate.csv into --out.")
     e.add_argument("--policy", required=True, help="checkpoint path (.zip) or registered policy name")
-    e.add_argument("--tasks", type=_ints, default=(100,), help="task counts (default 100)")
-    e.add_argument("--failures", type=_ints, default=(3,), help="failure counts (default 3)")
+    e.add_argument("--tasks", nargs="+", type=int, default=(100,), metavar="N", help="task counts (default 100)")
+    e.add_argument("--failures", nargs="+", type=int, default=(3,), metavar="F", help="failure counts (default 3)")
     e.add_argument("--agents", type=int, default=10, help="robots (default 10)")
     e.add_argument("--reps", type=int, default=30, help="paired repetitions per cell (default 30)")
     e.add_argument("--seed", type=int, default=0, help="experiment base seed (default 0)")
     e.add_argument("--planner", default="ga", help="planner of the missions (default ga, the paper's)")
     e.add_argument("--generations", type=int, default=None, help="GA generations (default the planner's)")
     e.add_argument("--population", type=int, default=None, help="GA population (default the planner's)")
-    e.add_argument("--baselines", default="glocal,minmax-auction", help="approaches to compare with")
+    e.add_argument("--baselines", nargs="+", default=("glocal", "minmax-auction"), metavar="NAME",
+                   help="approaches to compare with (default glocal minmax-auction)")
     e.add_argument("--executor", default="serial", help="serial|process|ray (default serial)")
     e.add_argument("--workers", type=int, default=None, help="processes for --executor process")
     e.add_argument("--out", type=Path, default=Path("runs/evaluate"), help="output directory")
@@ -87,7 +93,7 @@ def run_train(args: argparse.Namespace) -> int:
     from train.rl import train
 
     config = TrainConfig(tasks=tuple(args.tasks), failures=tuple(args.failures), agents=args.agents,
-                         planners=tuple(x.strip() for x in args.planners.split(",") if x.strip()), total_steps=args.steps, n_envs=args.envs, n_steps=args.n_steps,
+                         planners=tuple(args.planners), total_steps=args.steps, n_envs=args.envs, n_steps=args.n_steps,
                          batch_size=args.batch_size, n_epochs=args.epochs, learning_rate=args.lr,
                          gamma=args.gamma, gae_lambda=args.gae_lambda, net_arch=tuple(args.net_arch), shaping=args.shaping, sde=args.sde,
                          ent_coef=args.ent_coef, seed=args.seed, checkpoint_every=args.checkpoint_every,
@@ -106,7 +112,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from train import stats
     from train.experiment import ExperimentConfig, run_experiment, write_csv, write_outputs
 
-    baselines = tuple(a.strip() for a in args.baselines.split(",") if a.strip())
+    baselines = tuple(args.baselines)
     approaches = baselines + (str(args.policy),)
     config = ExperimentConfig(approaches=approaches, n_tasks=tuple(args.tasks), n_agents=(args.agents,),
                               failures=tuple(args.failures), reps=args.reps, seed=args.seed,
@@ -114,11 +120,12 @@ def run_evaluate(args: argparse.Namespace) -> int:
                               budgets={args.planner: (args.population, args.generations)})
     rows = run_experiment(config, args.out, executor=args.executor, workers=args.workers,
                           policies=getattr(args, "policies", None))
-    write_outputs(args.out, rows, approaches, reference=baselines[0] if baselines else "planner-only")
+    report = write_outputs(args.out, rows, approaches, reference=baselines[0] if baselines else "planner-only")
     mine = [r for r in rows if r["approach"] in (str(args.policy), *baselines)]
     table = [c for b in baselines for c in stats.compare(mine, b) if c["approach"] == str(args.policy)]
     write_csv(args.out / "evaluate.csv", table)
     print(format_comparison(table, rows))
+    print(f"\n{len(rows)} missions in {args.out}; wrote evaluate.csv, " + ", ".join(f.name for f in report.files))
     return 0
 
 
