@@ -12,6 +12,12 @@ Sections (``--sections``, default all):
   long), which certifies optimality when it is met.
 - ``ectsp``: the authors' instances 4 and 5 (open routes): memetic vs OR-Tools given the
   same wall time ``--ectsp-seconds``, and OR-Tools at ``--ortools-long-s`` (0 skips).
+- ``ectsp-full``: the authors' full problem (``read_ectsp(..., full=True)``: precedence,
+  destination depots, J = f_m + 0.1 f_s) on ``--full-instances`` (default 0-9) against their
+  best-known J (:data:`ECTSP_BEST_KNOWN`): greedy; memetic at its default budget (seed
+  ``--seeds``) and with ``--full-seconds`` of wall time (default 60); the paper's GA at the
+  paper's budget (500 x 5000; ``--no-full-ga`` skips it); OR-Tools at the memetic's
+  default-budget wall time and at ``--full-seconds``.
 
 Wall times on a shared machine are noisy. Nothing is written unless ``--out FILE.json``.
 
@@ -22,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -32,7 +39,12 @@ from glocal_env.scenario import generate_scenario
 from planners import PlannerConfig, plan
 from planners.problem import PlanningState
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks"
+SHARED = Path(os.environ.get("GLOCAL_SHARED", Path(__file__).resolve().parents[1].parent / "shared")) / "benchmarks"
+
+# The authors' best-known J = f_m + 0.1 f_s of their instances 0-6 (their note: rounding may move them by about
+# +-1; instances 0 and 1 are proven optimal). As given in the issue; 7-9 are measured here only.
+ECTSP_BEST_KNOWN = {0: 79094.9, 1: 98128.7, 2: 91617.3, 3: 135250.0, 4: 110024.0, 5: 133621.0, 6: 260920.0}
+ECTSP_PROVEN = {0, 1}
 
 # Reference min-max values (tour length of the longest tour) for the single-depot min-max mTSP
 # on eil51, berlin52, eil76, rat99 with m = 2, 3, 5, 7: the CPLEX results of Necula, Breaban &
@@ -71,8 +83,8 @@ def _run(state: PlanningState, name: str, seed: int, **budget) -> dict:
     cpu0 = time.process_time()
     p = plan(state, PlannerConfig(name, **budget), seed=seed)
     cpu_s = time.process_time() - cpu0  # this process's CPU time: less noisy than wall time on a busy machine
-    return {"planner": name, "makespan": p.makespan_s, "seconds": p.seconds, "cpu_s": cpu_s,
-            "generations": p.generations, "evaluations": p.evaluations}
+    return {"planner": name, "makespan": p.makespan_s, "objective": p.objective_s, "seconds": p.seconds,
+            "cpu_s": cpu_s, "generations": p.generations, "evaluations": p.evaluations}
 
 
 def bench_generated(sizes: list[int], seeds: list[int], with_ortools: bool) -> list[dict]:
@@ -139,10 +151,45 @@ def bench_ectsp(instances: list[int], seconds: float, long_s: float, seed: int) 
     return out
 
 
+def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: bool) -> list[dict]:
+    from glocal_env.scenario_io import read_ectsp
+
+    out = []
+    rows = []
+    for k in instances:
+        state = PlanningState.initial(read_ectsp(SHARED / "ectsp" / f"instance_{k}", full=True))
+        res = {"greedy": _run(state, "greedy", seed), "memetic": _run(state, "memetic", seed)}
+        res["memetic_long"] = _run(state, "memetic", seed, time_limit_s=seconds)
+        if with_ga:
+            res["ga"] = _run(state, "ga", seed)
+        res["ortools_same"] = _run(state, "ortools", seed, time_limit_s=max(res["memetic"]["seconds"], 0.1))
+        res["ortools_long"] = _run(state, "ortools", seed, time_limit_s=seconds)
+        best = ECTSP_BEST_KNOWN.get(k)
+        out.append({"instance": k, "n": state.n_pending, "m": state.scenario.n_agents, "best_known": best,
+                    "pairs": int(state.precedence.pairs.shape[0]), **res})
+
+        def cell(key: str, timed: bool = False) -> str:
+            if key not in res:
+                return "-"
+            r = res[key]
+            gap = f" ({100 * (r['objective'] / best - 1):+.2f} %)" if best else ""
+            return f"{r['objective']:.1f}{gap}" + (f", {r['seconds']:.1f} / {r['cpu_s']:.1f} s" if timed else "")
+
+        rows.append([k, state.n_pending, state.scenario.n_agents, f"{best:g}{'*' if k in ECTSP_PROVEN else ''}"
+                     if best else "-", cell("memetic", True), cell("memetic_long", True), cell("ga", True),
+                     cell("ortools_same"), cell("ortools_long"), cell("greedy")])
+        print("  ".join(map(str, rows[-1])), flush=True)  # progress: one line per instance
+    _table(f"(d) full ECTSP: J = f_m + 0.1 f_s [s] (gap to the authors' best-known), wall / CPU s; seed {seed}; "
+           f"memetic-long and ortools-long {seconds:g} s, ortools-same = memetic's default-budget time",
+           ["instance", "n", "m", "authors", "memetic", "memetic-long", "ga (paper budget)", "ortools-same",
+            "ortools-long", "greedy"], rows)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sections", nargs="+", default=["generated", "tsplib", "ectsp"],
-                    choices=["generated", "tsplib", "ectsp"])
+                    choices=["generated", "tsplib", "ectsp", "ectsp-full"])
     ap.add_argument("--sizes", nargs="+", type=int, default=[50, 100, 150])
     ap.add_argument("--seeds", nargs="+", type=int, default=[0])
     ap.add_argument("--no-ortools", action="store_true", help="skip OR-Tools in (a)")
@@ -153,9 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ectsp", nargs="+", type=int, default=[4, 5])
     ap.add_argument("--ectsp-seconds", type=float, default=5.0, help="equal wall time for memetic and OR-Tools [s]")
     ap.add_argument("--ortools-long-s", type=float, default=0.0, help="also run OR-Tools this long on ECTSP (0: skip)")
+    ap.add_argument("--full-instances", nargs="+", type=int, default=list(range(10)))
+    ap.add_argument("--full-seconds", type=float, default=60.0, help="memetic-long / ortools-long wall time [s]")
+    ap.add_argument("--no-full-ga", action="store_true", help="skip the paper's GA in ectsp-full")
     ap.add_argument("--out", type=Path, help="write all results as JSON here")
     args = ap.parse_args(argv)
-    if ("tsplib" in args.sections or "ectsp" in args.sections) and not SHARED.is_dir():
+    if {"tsplib", "ectsp", "ectsp-full"} & set(args.sections) and not SHARED.is_dir():
         ap.error(f"benchmark data not found at {SHARED}")
     # warm up the JIT outside every timing
     plan(PlanningState.initial(generate_scenario(8, 2, 1, seed=0)), PlannerConfig("ga", 4, 2), seed=0)
@@ -167,6 +217,9 @@ def main(argv: list[str] | None = None) -> int:
         results["tsplib"] = bench_tsplib(args.tsplib_seconds or None, args.tsplib_generations, args.seeds[0])
     if "ectsp" in args.sections:
         results["ectsp"] = bench_ectsp(args.ectsp, args.ectsp_seconds, args.ortools_long_s, args.seeds[0])
+    if "ectsp-full" in args.sections:
+        results["ectsp-full"] = bench_ectsp_full(args.full_instances, args.full_seconds, args.seeds[0],
+                                                 not args.no_full_ga)
     if args.out:
         args.out.write_text(json.dumps(results, indent=2))
     return 0
