@@ -151,6 +151,15 @@ def bench_ectsp(instances: list[int], seconds: float, long_s: float, seed: int) 
     return out
 
 
+def _cell(res: dict, key: str, best: float | None, timed: bool = False) -> str:
+    """``J (gap to best-known)[, wall / CPU s]`` of one planner's run, or ``-``."""
+    if key not in res:
+        return "-"
+    r = res[key]
+    gap = f" ({100 * (r['objective'] / best - 1):+.2f} %)" if best else ""
+    return f"{r['objective']:.1f}{gap}" + (f", {r['seconds']:.1f} / {r['cpu_s']:.1f} s" if timed else "")
+
+
 def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: bool) -> list[dict]:
     from glocal_env.scenario_io import read_ectsp
 
@@ -167,17 +176,10 @@ def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: b
         best = ECTSP_BEST_KNOWN.get(k)
         out.append({"instance": k, "n": state.n_pending, "m": state.scenario.n_agents, "best_known": best,
                     "pairs": int(state.precedence.pairs.shape[0]), **res})
-
-        def cell(key: str, timed: bool = False) -> str:
-            if key not in res:
-                return "-"
-            r = res[key]
-            gap = f" ({100 * (r['objective'] / best - 1):+.2f} %)" if best else ""
-            return f"{r['objective']:.1f}{gap}" + (f", {r['seconds']:.1f} / {r['cpu_s']:.1f} s" if timed else "")
-
         rows.append([k, state.n_pending, state.scenario.n_agents, f"{best:g}{'*' if k in ECTSP_PROVEN else ''}"
-                     if best else "-", cell("memetic", True), cell("memetic_long", True), cell("ga", True),
-                     cell("ortools_same"), cell("ortools_long"), cell("greedy")])
+                     if best else "-", _cell(res, "memetic", best, True), _cell(res, "memetic_long", best, True),
+                     _cell(res, "ga", best, True), _cell(res, "ortools_same", best), _cell(res, "ortools_long", best),
+                     _cell(res, "greedy", best)])
         print("  ".join(map(str, rows[-1])), flush=True)  # progress: one line per instance
     _table(f"(d) full ECTSP: J = f_m + 0.1 f_s [s] (gap to the authors' best-known), wall / CPU s; seed {seed}; "
            f"memetic-long and ortools-long {seconds:g} s, ortools-same = memetic's default-budget time",

@@ -18,7 +18,8 @@ background mode the team never stops:
    happens until the arrival unless a robot fails (then the plan is discarded, see 4),
    so the plan is computed when it arrives (a discarded plan costs no CPU); its seed is
    drawn at the request, so results do not depend on this.
-3. **Adopt only if shorter** (:func:`arrive`). On arrival the pool's tasks are first
+3. **Adopt only if shorter** (:func:`arrive`), and (with precedence) only if it keeps
+   every successor of a task in execution on that task's robot (:func:`splits_executing_pair`). On arrival the pool's tasks are first
    inserted by the min-max auction (each, in pool order, into the route of the capable
    live robot that finishes earliest with it, by the config's insertion rule): that is
    the *current plan*. The planner is warm-started from it (every planner accepts a
@@ -85,13 +86,29 @@ def planning_state(state: MissionState, static: dynamics.Static) -> tuple[Planni
 
 
 def insert_pool(state: MissionState, static: dynamics.Static, insertion: str) -> None:
-    """Give each pool task, in order, to the capable live robot finishing earliest with it (min-max auction)."""
-    for task in state.pool:
-        views = dynamics.bid_views(state, static, task, insertion)
-        eligible = static.capable[:, task] & state.agent_alive
+    """Give each pool task, in order, to the capable live robot finishing earliest with it (min-max auction);
+    with precedence, each pooled unit goes whole (:func:`glocal_env.dynamics.orphan_units`)."""
+    for unit in dynamics.orphan_units(static, list(state.pool), ~state.task_done):
+        views = dynamics.unit_bid_views(state, static, unit, insertion)
+        eligible = static.capable[:, list(unit)].all(axis=1) & state.agent_alive
         finish = np.where(eligible, views.finish_after_rel_s, np.inf)
         dynamics.insert_task(state, views, int(np.argmin(finish)))
     state.pool = ()
+
+
+def splits_executing_pair(state: MissionState, static: dynamics.Static, routes: tuple[np.ndarray, ...]) -> bool:
+    """True when ``routes`` give a successor of a task in execution to another robot (it could start before its
+    predecessor is done; the planning state no longer holds the executing task, so the planner cannot see it)."""
+    pc = static.precedence
+    if pc is None:
+        return False
+    owner = {int(t): b for b, r in enumerate(routes) for t in r}
+    for a in np.flatnonzero(state.agent_in_service & state.agent_alive).tolist():
+        i = int(state.route_table[a, 0])
+        for j in pc.succ_list[pc.succ_start[i]:pc.succ_start[i + 1]].tolist():
+            if owner.get(j, a) != a:
+                return True
+    return False
 
 
 def set_routes_keeping_service(state: MissionState, routes: tuple[np.ndarray, ...], now_s: float,
@@ -136,7 +153,7 @@ def arrive(state: MissionState, static: dynamics.Static, flight: PlanInFlight, p
     if ps.n_pending:
         new = plan(ps, planner, seed=flight.seed, warm_start=routes)
         plan_s = adopted_estimate_s(state, new, now)
-        if shorter(plan_s, current_s):
+        if shorter(plan_s, current_s) and not splits_executing_pair(state, static, new.routes):
             set_routes_keeping_service(state, new.routes, now, new.finish_times_s)
             adopted = True
     state.background_plan_until_s = math.nan

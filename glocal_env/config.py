@@ -100,6 +100,10 @@ class MissionConfig:
             injectable. :attr:`holders_per_capability` is the value used.
         scenario: a fixed :class:`Scenario`; ``None`` draws one per mission seed with
             :func:`~glocal_env.scenario.generate_scenario`.
+        precedence_pairs: precedence pairs of generated scenarios (a count, or a fraction of
+            ``n_tasks``; :func:`~glocal_env.scenario.generate_scenario`), the full ECTSP's
+            constraint; 0 (default) for the paper's relaxed problem. Taken from ``scenario``
+            when one is given.
         planner: planner (name or :class:`PlannerConfig`) for the initial plan and every
             re-plan; default the paper's GA (population 500, 5000 generations).
         planner_latency_s: simulated time a re-plan takes [s] (module docstring); rounded
@@ -131,6 +135,7 @@ class MissionConfig:
     disturbances: tuple = ()
     min_holders: int | None = None
     scenario: Scenario | None = None
+    precedence_pairs: int | float = 0
     planner: PlannerConfig | str = PlannerConfig("ga")
     planner_latency_s: float = 10.0
     insertion: str = "cheapest"
@@ -155,6 +160,7 @@ class MissionConfig:
             put("n_tasks", self.scenario.n_tasks)
             put("n_agents", self.scenario.n_agents)
             put("n_capabilities", self.scenario.n_capabilities)
+            put("precedence_pairs", int(self.scenario.precedence.shape[0]))
         _check_int("n_tasks", self.n_tasks, 0)
         _check_int("n_agents", self.n_agents, 1)
         _check_int("n_capabilities", self.n_capabilities, 1)
@@ -164,6 +170,10 @@ class MissionConfig:
         if self.n_failures is None:
             put("n_failures", 0 if self.disturbances else 1)
         _check_int("n_failures", self.n_failures, 0)
+        pp = self.precedence_pairs
+        if isinstance(pp, bool) or not isinstance(pp, (int, float, np.integer, np.floating)) or not pp >= 0 or \
+                (isinstance(pp, (float, np.floating)) and pp >= 1.0):
+            raise ValueError(f"precedence_pairs: expected a count >= 0 or a fraction in [0, 1), got {pp!r}")
         if self.min_holders is not None:
             _check_int("min_holders", self.min_holders, 1)
         if self.n_failures >= self.n_agents:

@@ -9,6 +9,15 @@ broadcast; at a decision in tick ``t`` the latest broadcast they hold is that of
 ``t - tick * (1 + comm_delay_ticks + g)`` (``g`` lost broadcasts in a row), so a task
 completed after that instant - in particular one the failing robot completes during
 the failure tick - is believed unfinished.
+
+Precedence (scenarios with :attr:`~glocal_env.scenario.Scenario.precedence`): plans keep
+every pending pair on one robot in order, so execution follows it. The failed robot's
+orphaned tasks are negotiated in *units* (:func:`orphan_units`): the tasks linked by
+pairs whose both tasks are believed unfinished go together, one round per unit, and
+:func:`unit_bid_views` inserts a unit's tasks into a robot's route in order (each after
+its predecessors still in the route); only robots holding every capability of the unit
+may take it. A pair whose first task is done binds nothing. A failure is injected only
+if every unfinished unit keeps a live robot that can do it alone.
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ from glocal_env.config import MissionConfig
 from glocal_env.scenario import Scenario
 from glocal_env.state import MissionState
 from planners import _kernels
-from planners.problem import PlanningState
+from planners.problem import PlanningState, PrecedenceArrays
 
 _ROUTE_END_CODE = {"open": 0, "start": 1, "nearest_depot": 2}
 
@@ -53,6 +62,7 @@ class Static:
     task_xy: tuple[tuple[float, float], ...]
     task_duration: tuple[float, ...]
     speed: tuple[float, ...]
+    precedence: PrecedenceArrays | None = None  # over all tasks (global ids); None without precedence
 
     @classmethod
     def build(cls, scenario: Scenario, initial: PlanningState | None = None) -> Static:
@@ -63,7 +73,9 @@ class Static:
         dmax = float(scenario.task_duration_s.max()) if scenario.n_tasks else 1.0
         return cls(scenario, arr.dist_tt, arr.dist_to_end, scenario.capable(), _ROUTE_END_CODE[scenario.route_end],
                    max(diag, 1.0), max(dmax, 1.0), tuple(map(tuple, scenario.task_position_m.tolist())),
-                   tuple(scenario.task_duration_s.tolist()), tuple(scenario.agent_speed_mps.tolist()))
+                   tuple(scenario.task_duration_s.tolist()), tuple(scenario.agent_speed_mps.tolist()),
+                   (PlanningState.initial(scenario) if initial is None else initial).precedence
+                   if scenario.has_precedence else None)
 
 
 def initial_state(static: Static, routes: tuple[np.ndarray, ...], finish_s: np.ndarray) -> MissionState:
@@ -231,13 +243,46 @@ def failure_time_s(config: MissionConfig, t_rp_s: float, duration_s: float, u: f
 
 
 def victim_candidates(state: MissionState, static: Static, unfinished: np.ndarray) -> np.ndarray:
-    """(m,) bool: executing robots whose failure leaves every ``unfinished`` task a capable live robot."""
+    """(m,) bool: executing robots whose failure leaves every ``unfinished`` task a capable live robot
+    (and, with precedence, every unfinished unit a live robot that can do it alone)."""
     caps = state.agent_capabilities
     need = np.zeros(caps.shape[1], bool)
     need[static.scenario.task_required_capability[unfinished]] = True
     holders = caps[state.agent_alive].sum(axis=0)
     critical = need & (holders < 2)
-    return state.executing() & ~(caps & critical).any(axis=1)
+    ok = state.executing() & ~(caps & critical).any(axis=1)
+    if static.precedence is not None and ok.any():
+        sc = static.scenario
+        for unit in orphan_units(static, np.flatnonzero(unfinished).tolist(), unfinished):
+            if len(unit) < 2:
+                continue
+            doers = state.agent_alive & caps[:, np.unique(sc.task_required_capability[list(unit)])].all(axis=1)
+            if doers.sum() < 2:
+                ok &= ~doers
+    return ok
+
+
+def orphan_units(static: Static, tasks: list[int], unfinished: np.ndarray) -> list[tuple[int, ...]]:
+    """``tasks`` (in a precedence-feasible order) split into negotiation units: tasks linked by pairs whose both
+    tasks are ``unfinished`` form one unit (in ``tasks`` order); units ordered by their first task in ``tasks``."""
+    if static.precedence is None:
+        return [(int(t),) for t in tasks]
+    pairs = static.scenario.precedence
+    pairs = pairs[unfinished[pairs[:, 0]] & unfinished[pairs[:, 1]]]
+    root = {int(t): int(t) for t in tasks}
+
+    def find(x: int) -> int:
+        while root[x] != x:
+            x = root[x]
+        return x
+
+    for i, j in pairs.tolist():
+        if i in root and j in root:
+            root[find(i)] = find(j)
+    units: dict[int, list[int]] = {}
+    for t in tasks:
+        units.setdefault(find(int(t)), []).append(int(t))
+    return [tuple(u) for u in units.values()]
 
 
 def draw_replies_seen(config: MissionConfig, rng: np.random.Generator, alive: np.ndarray, initiator: int) -> np.ndarray:
@@ -346,6 +391,78 @@ def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_l
     return base, after, at, near
 
 
+@njit(cache=True)
+def _unit_bid_views(seq, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, dist_tt,
+                    dist_to_end, speed, duration, start_pos, depots, route_end_code, append, group_of, pred_start,
+                    pred_list, succ_start, succ_list):
+    """:func:`_bid_views` for a unit ``seq`` of tasks inserted one by one in order (each within its precedence
+    window, or appended); also returns every robot's route after the insertion (``new_routes``, ``new_len``).
+    A robot that holds the whole unit already (a temporary stop) keeps its route at no cost."""
+    m = pos.shape[0]
+    n = task_pos.shape[0]
+    k = seq.shape[0]
+    dist_from = np.empty((m, n))
+    empty_cost = np.zeros(m)
+    ready = np.zeros(m)
+    width = route_table.shape[1] + k
+    new_routes = np.full((m, width), -1, np.int64)
+    new_len = np.zeros(m, np.int64)
+    base = np.empty(m)
+    after = np.empty(m)
+    near = np.empty(m)
+    buf = np.empty(width, np.int64)
+    for a in range(m):
+        for t in seq:
+            dist_from[a, t] = np.hypot(task_pos[t, 0] - pos[a, 0], task_pos[t, 1] - pos[a, 1])
+        off = 1 if in_service[a] else 0
+        if route_len[a] > off:
+            t = route_table[a, off]
+            dist_from[a, t] = np.hypot(task_pos[t, 0] - pos[a, 0], task_pos[t, 1] - pos[a, 1])
+        if route_end_code == 1:
+            empty_cost[a] = np.hypot(start_pos[a, 0] - pos[a, 0], start_pos[a, 1] - pos[a, 1])
+        elif route_end_code == 2:
+            best = np.inf
+            for q in range(depots.shape[0]):
+                best = min(best, np.hypot(depots[q, 0] - pos[a, 0], depots[q, 1] - pos[a, 1]))
+            empty_cost[a] = best
+        ready[a] = stop_left[a]
+        if in_service[a]:
+            ready[a] += service_left[a]
+    for a in range(m):
+        off = 1 if in_service[a] else 0
+        nr = route_len[a] - off
+        for i in range(nr):
+            buf[i] = route_table[a, off + i]
+        base[a] = _kernels.route_time(a, buf, nr, dist_tt, dist_from, dist_to_end, empty_cost, speed, duration, ready)
+        held = 0
+        for t in seq:
+            for i in range(route_len[a]):
+                if route_table[a, i] == t:
+                    held += 1
+        cur = nr
+        for t in seq:
+            if held == k:  # keeps its own tasks
+                break
+            if append:
+                at = cur
+            else:
+                lo, hi = _kernels.insertion_window(buf, cur, t, group_of, pred_start, pred_list, succ_start, succ_list)
+                at, _ = _kernels.best_insertion_between(a, buf, cur, t, lo, hi, dist_tt, dist_from, dist_to_end,
+                                                        empty_cost, speed, duration, ready)
+            cur = _kernels.insert_at(buf, cur, t, at)
+        after[a] = _kernels.route_time(a, buf, cur, dist_tt, dist_from, dist_to_end, empty_cost, speed, duration, ready)
+        for i in range(off):
+            new_routes[a, i] = route_table[a, i]
+        for i in range(cur):
+            new_routes[a, off + i] = buf[i]
+        new_len[a] = off + cur
+        d = dist_from[a, seq[0]]
+        for i in range(route_len[a]):
+            d = min(d, dist_tt[route_table[a, i], seq[0]])
+        near[a] = 0.0 if held == k else d
+    return base, after, near, new_routes, new_len
+
+
 @dataclass(frozen=True)
 class BidViews:
     """Each robot's view of task ``task`` now (all robots; failed ones are meaningless).
@@ -353,8 +470,11 @@ class BidViews:
     Attributes:
         finish_rel_s: (m,) planned remaining time of each robot's route [s].
         finish_after_rel_s: (m,) the same after inserting the task [s].
-        insert_at: (m,) route position the task would take.
-        distance_m: (m,) eq. 3 d [m].
+        insert_at: (m,) route position the task would take (a unit: of its first task).
+        distance_m: (m,) eq. 3 d [m] (a unit: to its first task).
+        unit: the tasks of a precedence unit under negotiation (``task`` first), or ``()`` for one task.
+        unit_routes: (m, L) each robot's whole route after taking the unit (-1 padded), or None.
+        unit_lengths: (m,) their lengths, or None.
     """
 
     task: int
@@ -362,6 +482,9 @@ class BidViews:
     finish_after_rel_s: np.ndarray
     insert_at: np.ndarray
     distance_m: np.ndarray
+    unit: tuple[int, ...] = ()
+    unit_routes: np.ndarray | None = None
+    unit_lengths: np.ndarray | None = None
 
 
 def bid_views(state: MissionState, static: Static, task: int, insertion: str) -> BidViews:
@@ -374,8 +497,32 @@ def bid_views(state: MissionState, static: Static, task: int, insertion: str) ->
     return BidViews(task, base, after, at, near)
 
 
+def unit_bid_views(state: MissionState, static: Static, unit: tuple[int, ...], insertion: str) -> BidViews:
+    """Every robot's view of taking the precedence ``unit`` (its tasks in order), one numba call; a one-task unit
+    is :func:`bid_views`."""
+    if len(unit) == 1:
+        return bid_views(state, static, unit[0], insertion)
+    sc, pc = static.scenario, static.precedence
+    base, after, near, routes, lengths = _unit_bid_views(
+        np.asarray(unit, np.int64), state.agent_position_m, state.agent_in_service, state.agent_service_left_s,
+        stop_left_s(state), state.route_table, state.route_len, sc.task_position_m, static.dist_tt, static.dist_to_end, sc.agent_speed_mps,
+        sc.task_duration_s, sc.agent_start_m, sc.depot_position_m, static.route_end_code, insertion == "append",
+        pc.group_of, pc.pred_start, pc.pred_list, pc.succ_start, pc.succ_list)
+    at = np.array([int(np.flatnonzero(routes[a] == unit[0])[0]) for a in range(routes.shape[0])], np.int64)
+    return BidViews(unit[0], base, after, at, near, tuple(unit), routes, lengths)
+
+
 def insert_task(state: MissionState, views: BidViews, robot: int) -> None:
-    """Insert ``views.task`` into ``robot``'s route at its evaluated position; update its planned finish."""
+    """Insert ``views.task`` (or its whole unit) into ``robot``'s route at its evaluated positions; update its
+    planned finish."""
+    if views.unit_routes is not None:
+        n_route = int(views.unit_lengths[robot])
+        if n_route > state.route_table.shape[1]:  # cannot happen for unfinished tasks; guards the table width
+            raise RuntimeError("insert_task: route longer than the route table")
+        state.route_table[robot, :n_route] = views.unit_routes[robot, :n_route]
+        state.route_len[robot] = n_route
+        state.agent_finish_s[robot] = state.time_s + float(views.finish_after_rel_s[robot])
+        return
     n_route = int(state.route_len[robot])
     at = int(views.insert_at[robot])
     row = state.route_table[robot]

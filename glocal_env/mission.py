@@ -123,7 +123,7 @@ class Mission:
         cfg = config
         base = cfg.scenario if cfg.scenario is not None else generate_scenario(
             cfg.n_tasks, cfg.n_agents, cfg.n_capabilities, seed=np.random.default_rng(s_scen),
-            min_holders=cfg.holders_per_capability)
+            min_holders=cfg.holders_per_capability, precedence_pairs=cfg.precedence_pairs)
         self._schedule = Schedule(cfg, root, (s_fail, s_reply, s_comm), base, fixed=cfg.scenario is not None)
         self.scenario = self._schedule.scenario  # with every new task pre-allocated (unreleased)
         plan_seed = int(s_plan.generate_state(1, np.uint64)[0] >> np.uint64(1))
@@ -143,7 +143,7 @@ class Mission:
         self._planner_ratio: float | None = None
         self._t_rp = 0.0
         self._failure: dict | None = None  # the disturbance under repair
-        self._queue: list[int] = []
+        self._queue: list[tuple[int, ...]] = []  # negotiation units (dynamics.orphan_units)
         self._arrival: tuple[float, Plan] | None = None
         self._flight: background.PlanInFlight | None = None  # the background plan in flight
         self.planner_calls = self.local_repairs = 0
@@ -230,7 +230,7 @@ class Mission:
                          "reply_rng": sched.reply_rngs[s][k], "kind": strike.kind,
                          "lost_capability": strike.lost_capability,
                          "stop_until_s": t_f + strike.stop_s if strike.stop_s > 0 else math.nan}
-        self._queue = tasks
+        self._queue = dynamics.orphan_units(self.static, tasks, unfinished)
         st.orphaned = tuple(tasks)
         self._next_round()
         return True
@@ -250,6 +250,10 @@ class Mission:
             dynamics.lose_capability(st, self.static, self.capable, a, c)
             route = st.route(a)
             gone = route[self.scenario.task_required_capability[route] == c]
+            if self.static.precedence is not None:  # a task's precedence partners leave with it (units stay whole)
+                hit = set(gone.tolist())
+                gone = np.array([t for u in dynamics.orphan_units(self.static, route.tolist(), unfinished)
+                                 if hit & set(u) for t in u], np.int64)
             dynamics.remove_tasks(st, self.static, a, gone)
             tasks += [int(j) for j in gone if unfinished[j] and j not in tasks]
             st.events.append((t_f, "partial_failure", {"robot": a, "failure": i, "capability": c,
@@ -286,13 +290,13 @@ class Mission:
         rng = f["reply_rng"]
         live = np.flatnonzero(st.agent_alive)
         initiator = int(live[min(int(rng.random() * live.size), live.size - 1)])
-        task = self._queue[0]
+        unit = self._queue[0]
         self.pending = Round(
-            failure_index=f["index"], failed_robot=f["robot"], task=task, initiator=initiator,
-            tasks_left=len(self._queue),
+            failure_index=f["index"], failed_robot=f["robot"], task=unit[0], initiator=initiator,
+            tasks_left=sum(len(u) for u in self._queue),
             replies_seen=dynamics.draw_replies_seen(self.config, rng, st.agent_alive, initiator),
-            capable=self.capable[:, task] & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
-            lost_capability=f["lost_capability"], stop_until_s=f["stop_until_s"])
+            capable=self.capable[:, list(unit)].all(axis=1) & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
+            lost_capability=f["lost_capability"], stop_until_s=f["stop_until_s"], unit=unit)
         self._views = None
         self._estimates = None
 
@@ -301,7 +305,7 @@ class Mission:
         if self.pending is None:
             raise RuntimeError("views: no negotiation round is pending")
         if self._views is None:
-            self._views = dynamics.bid_views(self.state, self.static, self.pending.task, self.config.insertion)
+            self._views = dynamics.unit_bid_views(self.state, self.static, self.pending.unit, self.config.insertion)
         return self._views
 
     def replan_cost_s(self) -> float:
@@ -360,23 +364,23 @@ class Mission:
         self.pending = None
         self.last_outcome = outcome
         if views is not None:
-            if dynamics.holds(st, winner, r.task):  # a stopped robot keeps its task: the team waits for it
-                st.events.append((r.time_s, "keep", {"task": r.task, "robot": winner}))
+            if all(dynamics.holds(st, winner, t) for t in r.unit):  # a stopped robot keeps its tasks: the team waits
+                st.events.append((r.time_s, "keep", {"task": r.task, "robot": winner, "tasks": r.unit}))
             else:
                 if r.failed_robot >= 0 and st.agent_alive[r.failed_robot]:
-                    dynamics.remove_tasks(st, self.static, r.failed_robot, [r.task])
+                    dynamics.remove_tasks(st, self.static, r.failed_robot, list(r.unit))
                 dynamics.insert_task(st, views, winner)
-                st.events.append((r.time_s, "insert", {"task": r.task, "robot": winner}))
+                st.events.append((r.time_s, "insert", {"task": r.task, "robot": winner, "tasks": r.unit}))
             self._queue.pop(0)
-            st.orphaned = tuple(self._queue)
+            st.orphaned = tuple(t for u in self._queue for t in u)
             self._next_round()
         elif self.config.replan == "background":  # the task waits for the coming plan; the rounds go on
             self.rounds_failed += 1
             self._failure["pooled"] = True
-            st.pool = (*st.pool, r.task)
-            st.events.append((r.time_s, "pool", {"task": r.task, "failure": r.failure_index}))
+            st.pool = (*st.pool, *r.unit)
+            st.events.append((r.time_s, "pool", {"task": r.task, "failure": r.failure_index, "tasks": r.unit}))
             self._queue.pop(0)
-            st.orphaned = tuple(self._queue)
+            st.orphaned = tuple(t for u in self._queue for t in u)
             self._next_round()
         else:
             self.rounds_failed += 1

@@ -142,11 +142,14 @@ class Round:
         initiator: the robot that locked the task and broadcast the request.
         tasks_left: tasks of this failure still to negotiate, this one included.
         replies_seen: (m,) bool, robots whose reply the initiator reads (itself included).
-        capable: (m,) bool, live robots holding the task's capability.
+        capable: (m,) bool, live robots holding the task's capability (a unit: all its capabilities).
         time_s: the failure tick [s] (the clock stops during negotiation).
         kind: the disturbance's kind (``full``, ``partial``, ``temporary``, ``new_tasks``, ...).
         lost_capability: the capability lost in a partial failure, else -1.
         stop_until_s: end of the robot's temporary stop [s], NaN for other kinds.
+        unit: the tasks negotiated together in this round, ``task`` first: the tasks linked to it by
+            precedence pairs still binding (one round per unit, :func:`glocal_env.dynamics.orphan_units`);
+            ``(task,)`` without precedence.
     """
 
     failure_index: int
@@ -160,6 +163,11 @@ class Round:
     kind: str = "full"
     lost_capability: int = -1
     stop_until_s: float = float("nan")
+    unit: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.unit:
+            object.__setattr__(self, "unit", (int(self.task),))
 
     @property
     def new_task(self) -> int:

@@ -1,0 +1,125 @@
+"""Missions on full-ECTSP scenarios: precedence holds during execution, local repair and re-planning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from glocal_env import dynamics
+from glocal_env.config import MissionConfig
+from glocal_env.mission import Mission
+from glocal_env.scenario import generate_scenario
+from tests.test_mission import POLICIES
+
+
+def pairs_intact(mission: Mission) -> None:
+    """Every pair with both tasks undone sits in one live robot's route, first task first (or in no route:
+    waiting for a plan / pooled / under negotiation)."""
+    st = mission.state
+    where = {}
+    for a in range(st.n_agents):
+        for k, t in enumerate(st.route(a).tolist()):
+            where[t] = (a, k)
+    for i, j in mission.scenario.precedence.tolist():
+        if st.task_done[i] or st.task_done[j]:
+            continue
+        if i in where or j in where:
+            assert i in where and j in where, (i, j, where.get(i), where.get(j))
+            assert where[i][0] == where[j][0] and where[i][1] < where[j][1], (i, j, where[i], where[j])
+
+
+def run_checked(config: MissionConfig, seed: int, bid_fn) -> Mission:
+    mission = Mission(config, seed)
+    pairs_intact(mission)
+    while not mission.done:
+        r = mission.pending
+        views = mission.views()
+        sc = mission.scenario
+        assert r.unit[0] == r.task and len(set(r.unit)) == len(r.unit)
+        need = np.unique(sc.task_required_capability[list(r.unit)])
+        assert (r.capable == (mission.state.agent_alive & sc.agent_capabilities[:, need].all(axis=1))).all()
+        if len(r.unit) > 1:
+            assert views.unit == r.unit
+        mission.resolve(bid_fn(r, views, mission.state))
+        pairs_intact(mission)
+    return mission
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 24), m=st.integers(2, 6), f=st.integers(0, 4),
+       share=st.sampled_from([0.1, 0.25, 0.4]), policy=st.sampled_from(sorted(POLICIES)),
+       delay=st.sampled_from([0, 30]), replan=st.sampled_from(["blocking", "background"]),
+       insertion=st.sampled_from(["cheapest", "append"]))
+def test_a_mission_never_does_j_before_i_and_never_splits_a_pair(seed, n, m, f, share, policy, delay, replan,
+                                                                 insertion):
+    try:
+        sc = generate_scenario(n, m, 2, seed=seed, area_m=30_000.0, min_holders=1, precedence_pairs=share)
+    except ValueError:  # too few colour-compatible chain ends for this share
+        return
+    cfg = MissionConfig(scenario=sc, n_failures=min(f, m - 1), planner="greedy", comm_delay_ticks=delay,
+                        replan=replan, insertion=insertion)
+    mission = run_checked(cfg, seed, POLICIES[policy])
+    st_ = mission.state
+    assert st_.task_done.all()
+    first = {}
+    for j, a, t in st_.completions:
+        first.setdefault(j, (t, a))
+        assert sc.capable()[a, j] and not (st_.agent_failed_s[a] < t)
+    for i, j in sc.precedence.tolist():  # j's first execution ends after i's first
+        assert first[i][0] <= first[j][0], (i, j, first[i], first[j])
+    res = mission.result()
+    assert res.local_repairs + res.planner_calls == res.failures_injected
+
+
+def test_a_failed_robots_chain_is_negotiated_as_one_unit():
+    """Find missions where a failed robot held both tasks of a pair: one round carries both, its winner gets both."""
+    seen = 0
+    for seed in range(40):
+        sc = generate_scenario(20, 5, 2, seed=seed, area_m=30_000.0, min_holders=2, precedence_pairs=6)
+        mission = Mission(MissionConfig(scenario=sc, n_failures=2, planner="greedy"), seed)
+        while not mission.done:
+            r = mission.pending
+            views = mission.views()
+            bids = POLICIES["nearest"](r, views, mission.state)
+            mission.resolve(bids)
+            if len(r.unit) > 1 and mission.last_outcome.winner >= 0:
+                inserts = [e for _, kind, e in mission.state.events if kind == "insert" and e["task"] == r.task]
+                assert inserts[-1]["tasks"] == r.unit and inserts[-1]["robot"] == mission.last_outcome.winner
+                done_by = {j: a for j, a, t in mission.state.completions if t >= r.time_s and j in r.unit}
+                if not mission.state.agent_failed_s[mission.last_outcome.winner] < np.inf:
+                    assert set(done_by.values()) <= {mission.last_outcome.winner}
+                seen += 1
+        if seen >= 3:
+            break
+    assert seen >= 3
+
+
+def test_victims_keep_every_unit_doable():
+    sc = generate_scenario(8, 3, 2, seed=1, min_holders=1)
+    caps = np.array([[True, True], [True, False], [False, True]])
+    sc = sc.with_(agent_capabilities=caps, task_required_capability=[0, 1] * 4, precedence=[[0, 1]])
+    static = dynamics.Static.build(sc)
+    mission = Mission(MissionConfig(scenario=sc, n_failures=0, planner="greedy"), 0)
+    st = mission.state
+    st.agent_in_service[:] = True  # everybody executing
+    st.route_len[:] = 1
+    cand = dynamics.victim_candidates(st, static, np.ones(8, bool))
+    assert not cand[0] and cand[1:].all()  # robot 0 alone can do the unit (0, 1)
+    assert dynamics.orphan_units(static, [3, 0, 1, 5], np.ones(8, bool)) == [(3,), (0, 1), (5,)]
+    done = np.ones(8, bool)
+    done[0] = False
+    assert dynamics.orphan_units(static, [1, 0], ~done | (np.arange(8) == 1)) == [(1, 0)]
+    unfinished = np.ones(8, bool)
+    unfinished[0] = False  # task 0 done: the pair binds nothing
+    assert dynamics.orphan_units(static, [1, 5], unfinished) == [(1,), (5,)]
+
+
+@pytest.mark.parametrize("planner", ["memetic", "greedy"])
+def test_missions_replan_with_the_constraints(planner):
+    sc = generate_scenario(16, 4, 2, seed=3, area_m=30_000.0, min_holders=2, precedence_pairs=5)
+    for seed in range(4):
+        cfg = MissionConfig(scenario=sc, n_failures=2, planner=planner)
+        mission = run_checked(cfg, seed, POLICIES["decline"])  # every failure goes to the planner
+        assert mission.result().planner_calls == mission.result().failures_injected
