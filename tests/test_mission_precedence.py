@@ -123,3 +123,18 @@ def test_missions_replan_with_the_constraints(planner):
         cfg = MissionConfig(scenario=sc, n_failures=2, planner=planner)
         mission = run_checked(cfg, seed, POLICIES["decline"])  # every failure goes to the planner
         assert mission.result().planner_calls == mission.result().failures_injected
+
+
+def test_pettingzoo_api_on_a_full_ectsp_mission():
+    from pettingzoo.test import api_test, parallel_api_test, seed_test
+
+    import glocal_env
+
+    kw = dict(n_tasks=14, n_agents=4, n_failures=2, planner="greedy", precedence_pairs=4)
+    parallel_api_test(glocal_env.parallel_env(**kw), num_cycles=100)
+    parallel_api_test(glocal_env.parallel_env(obs_mode="dict", **kw), num_cycles=100)
+    api_test(glocal_env.env(**kw), num_cycles=100)
+    seed_test(lambda: glocal_env.env(**kw), num_cycles=100)
+    env = glocal_env.parallel_env(**kw)
+    env.reset(seed=1)
+    assert env.mission.scenario.precedence.shape == (4, 2)
