@@ -339,6 +339,13 @@ def _pick(options: np.ndarray, u: float) -> int:
     return int(options[min(int(u * options.size), options.size - 1)])
 
 
+def _sole_unit_doers(state: MissionState, static: Static, caps: np.ndarray, needed: np.ndarray) -> np.ndarray:
+    """:func:`glocal_env.dynamics.sole_unit_doers` (imported here: dynamics imports the config, which imports us)."""
+    from glocal_env.dynamics import sole_unit_doers
+
+    return sole_unit_doers(state, static, caps, needed)
+
+
 def full_victims(world: World) -> np.ndarray:
     """(m,) bool: executing robots whose loss leaves every needed task a live holder of its capability."""
     st, caps = world.state, world.capabilities
@@ -346,7 +353,8 @@ def full_victims(world: World) -> np.ndarray:
     need[world.static.scenario.task_required_capability[world.needed]] = True
     holders = caps[st.agent_alive].sum(axis=0)
     critical = need & (holders < 2)
-    return st.executing() & ~(caps & critical).any(axis=1)
+    sole = _sole_unit_doers(st, world.static, caps, world.needed)  # precedence units keep a doer
+    return st.executing() & ~(caps & critical).any(axis=1) & ~sole.any(axis=1)
 
 
 class FullFailure(DisturbanceModel):
@@ -374,7 +382,7 @@ def partial_options(world: World) -> np.ndarray:
         mine = np.zeros(k, bool)
         mine[req[route[world.unfinished[route]]]] = True
         ok[a] = caps[a] & mine & ~(need & (holders < 2))
-    return ok
+    return ok & ~_sole_unit_doers(st, world.static, caps, world.needed)
 
 
 class PartialFailure(DisturbanceModel):
@@ -551,10 +559,7 @@ def extend_scenario(scenario: Scenario, specs: Sequence[DisturbanceSpec], rngs: 
     arrays = scenario.to_arrays()
     for key in ("task_position_m", "task_duration_s", "task_required_capability"):
         arrays[key] = np.concatenate([arrays[key], *(p[key] for p in parts)])
-    if arrays.get("task_precedence") is not None:
-        arrays["task_precedence"] = np.concatenate([arrays["task_precedence"],
-                                                    np.full(n - scenario.n_tasks, -1, np.int64)])
-    return Scenario(**arrays), first
+    return Scenario(**arrays), first  # precedence pairs keep their ids; new tasks have none
 
 
 class Schedule:

@@ -250,16 +250,25 @@ def victim_candidates(state: MissionState, static: Static, unfinished: np.ndarra
     need[static.scenario.task_required_capability[unfinished]] = True
     holders = caps[state.agent_alive].sum(axis=0)
     critical = need & (holders < 2)
-    ok = state.executing() & ~(caps & critical).any(axis=1)
-    if static.precedence is not None and ok.any():
-        sc = static.scenario
-        for unit in orphan_units(static, np.flatnonzero(unfinished).tolist(), unfinished):
-            if len(unit) < 2:
-                continue
-            doers = state.agent_alive & caps[:, np.unique(sc.task_required_capability[list(unit)])].all(axis=1)
-            if doers.sum() < 2:
-                ok &= ~doers
-    return ok
+    return state.executing() & ~(caps & critical).any(axis=1) & ~sole_unit_doers(state, static, caps,
+                                                                                 unfinished).any(axis=1)
+
+
+def sole_unit_doers(state: MissionState, static: Static, caps: np.ndarray, unfinished: np.ndarray) -> np.ndarray:
+    """(m, k) bool: ``[a, c]`` when robot ``a`` is the only live robot that can do some unfinished precedence unit
+    alone (with capabilities ``caps``) and that unit needs ``c``: ``a`` may neither fail nor lose ``c``."""
+    out = np.zeros(caps.shape, bool)
+    if static.precedence is None:
+        return out
+    req = static.scenario.task_required_capability
+    for unit in orphan_units(static, np.flatnonzero(unfinished).tolist(), unfinished):
+        if len(unit) < 2:
+            continue
+        need = np.unique(req[list(unit)])
+        doers = np.flatnonzero(state.agent_alive & caps[:, need].all(axis=1))
+        if doers.size == 1:
+            out[doers[0], need] = True
+    return out
 
 
 def orphan_units(static: Static, tasks: list[int], unfinished: np.ndarray) -> list[tuple[int, ...]]:

@@ -132,7 +132,7 @@ class Mission:
         self.state: MissionState = dynamics.initial_state(self.static, self.initial.routes, self.initial.finish_times_s)
         self.state.task_released[base.n_tasks:] = False
         self.capable = self.static.capable.copy()  # (m, n) robot can do task now (partial failures remove some)
-        self._plan_scenario = (0, self.scenario)  # (capabilities lost so far, scenario the planner sees)
+        self._plan_scenario = ((0, self.scenario.precedence.shape[0]), self.scenario)  # (capabilities lost so far, scenario the planner sees)
         self.state.events.append((0.0, "plan", {"planner": self.initial.planner, "makespan_s": self.initial.makespan_s}))
         self.pending: Round | None = None
         self.done = False
@@ -435,9 +435,14 @@ class Mission:
     def planning_scenario(self) -> Scenario:
         """The scenario as the planner sees it now: robots hold only the capabilities they have not lost."""
         lost = int((~self.state.agent_capabilities & self.scenario.agent_capabilities).sum())
-        if lost != self._plan_scenario[0]:
-            self._plan_scenario = (lost, Scenario(**{**self.scenario.to_arrays(),
-                                                     "agent_capabilities": self.state.agent_capabilities.copy()}))
+        pairs = self.scenario.precedence
+        if lost and pairs.shape[0]:  # only pairs still binding: a done pair's robots may have lost its capability
+            done = self.state.task_done
+            pairs = pairs[~(done[pairs[:, 0]] | done[pairs[:, 1]])]
+        key = (lost, pairs.shape[0])
+        if key != self._plan_scenario[0]:
+            self._plan_scenario = (key, Scenario(**{**self.scenario.to_arrays(), "precedence": pairs,
+                                                    "agent_capabilities": self.state.agent_capabilities.copy()}))
         return self._plan_scenario[1]
 
     def current_static(self) -> dynamics.Static:
