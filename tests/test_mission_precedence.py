@@ -71,13 +71,14 @@ def test_a_mission_never_does_j_before_i_and_never_splits_a_pair(seed, n, m, f, 
     mission = run_checked(cfg, seed, POLICIES[policy])
     sc = mission.scenario  # with new tasks appended
     st_ = mission.state
-    assert st_.task_done.all()
+    assert st_.task_done[st_.task_released].all()  # new tasks never released stay undone
     first = {}
     for j, a, t in st_.completions:
         first.setdefault(j, (t, a))
         assert sc.capable()[a, j] and not (st_.agent_failed_s[a] < t)
     for i, j in sc.precedence.tolist():  # j's first execution ends after i's first
-        assert first[i][0] <= first[j][0], (i, j, first[i], first[j])
+        if j in first:
+            assert i in first and first[i][0] <= first[j][0], (i, j, first.get(i), first[j])
     res = mission.result()
     assert res.local_repairs + res.planner_calls == res.disturbances_injected
 
