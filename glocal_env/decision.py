@@ -34,19 +34,21 @@ def repair_estimate_s(state: MissionState, static: dynamics.Static, tasks: list[
     sc = static.scenario
     finish = _repair(np.asarray(tasks, np.int64), static.capable, state.agent_alive, state.time_s,
                      state.agent_finish_s.copy(), state.agent_position_m, state.agent_in_service,
-                     state.agent_service_left_s, state.route_table.copy(), state.route_len.copy(), sc.task_position_m,
+                     state.agent_service_left_s, dynamics.stop_left_s(state), state.route_table.copy(), state.route_len.copy(), sc.task_position_m,
                      static.dist_tt, static.dist_to_end, sc.agent_speed_mps, sc.task_duration_s, sc.agent_start_m,
                      sc.depot_position_m, static.route_end_code, insertion == "append")
     return float(finish[state.agent_alive].max())
 
 
 @njit(cache=True)
-def _repair(tasks, capable, alive, now_s, finish_s, pos, in_service, service_left, route_table, route_len, task_pos,
+def _repair(tasks, capable, alive, now_s, finish_s, pos, in_service, service_left, stop_left, route_table, route_len,
+            task_pos,
             dist_tt, dist_to_end, speed, duration, start_pos, depots, route_end_code, append):
     """:func:`dynamics.insert_task` of each task into the earliest-finishing capable live robot, on the given copies."""
     m = alive.shape[0]
     for task in tasks:
-        _, after, at, _ = dynamics._bid_views(task, pos, in_service, service_left, route_table, route_len, task_pos,
+        _, after, at, _ = dynamics._bid_views(task, pos, in_service, service_left, stop_left, route_table, route_len,
+                                              task_pos,
                                               dist_tt, dist_to_end, speed, duration, start_pos, depots,
                                               route_end_code, append)
         best = -1
