@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, render_test, seed_test
@@ -31,10 +29,9 @@ def test_parallel_api():
 def test_aec_api_and_seed():
     # api_test warns "Observation numpy array is all zeros" for the observation of a robot that has
     # failed (by design, see glocal_v0: a failed robot observes zeros from the moment it fails, and
-    # the AEC wrapper still shows it once before its termination); checked just below, so silenced here.
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Observation numpy array is all zeros", category=UserWarning)
-        api_test(glocal_env.env(**KW), num_cycles=100)
+    # the AEC wrapper still shows it once before its termination); the next test checks that this is
+    # the only cause, and pyproject.toml's filterwarnings silences just that warning.
+    api_test(glocal_env.env(**KW), num_cycles=100)
     seed_test(lambda: glocal_env.env(**KW), num_cycles=100)
 
 

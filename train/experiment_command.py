@@ -38,7 +38,8 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--preset", default="quick", help=f"grid preset: {', '.join(PRESETS)} (default quick)")
     p.add_argument("--approaches", nargs="+", default=None, metavar="NAME",
-                   help="approaches (policy names or checkpoint *.zip); default glocal planner-only")
+                   help="approaches: policy names (built in, installed plug-ins, or registered by --import) or "
+                        "checkpoint *.zip; default glocal planner-only")
     p.add_argument("--tasks", nargs="+", type=int, default=None, metavar="N", help="task counts n_tasks")
     p.add_argument("--agents", nargs="+", type=int, default=None, metavar="M", help="robot counts n_agents")
     p.add_argument("--failures", nargs="+", type=int, default=None, metavar="F", help="failure counts")
