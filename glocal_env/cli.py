@@ -58,8 +58,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The ``glocal`` parser with full arguments for the sub-command named in ``argv``.
 
     The other sub-commands are registered by name and help only (their modules are not
-    imported); ``argv=None`` reads ``sys.argv``. Pass ``list(COMMANDS)``-style argv to get
-    one command in full, e.g. ``build_parser(["plan"])``.
+    imported); ``argv=None`` reads ``sys.argv``. ``build_parser(["plan"])`` has ``plan`` in full.
     """
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(prog="glocal", description="Multi-robot mission re-planning under robot failures.")
@@ -84,14 +83,13 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    chosen = _command_of(argv) or "glocal"
     try:
         parser = build_parser(argv)
-    except ImportError as exc:
+    except ImportError as exc:  # a sub-command module that needs an extra at import time
         hint = missing_extra(exc)
         if hint is None:
             raise
-        print(f"glocal {chosen}: error: {hint}", file=sys.stderr)
+        print(f"glocal {_command_of(argv)}: error: {hint}", file=sys.stderr)
         return 2
     args = parser.parse_args(argv)
     try:
