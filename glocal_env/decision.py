@@ -10,7 +10,8 @@ clock stops while robots negotiate) and returned as absolute times [s]:
 - :func:`replan_preview_s`: the makespan of a re-plan started now, as the cheap
   ``greedy`` planner (regret insertion) would make it: every task the team believes
   unfinished, planned from the robots' current positions, every robot free now (as when
-  a blocking re-plan drops the routes), *excluding* the re-plan's latency. A caller adds
+  a blocking re-plan drops the routes; a temporarily stopped robot when its stop ends),
+  *excluding* the re-plan's latency. A caller adds
   the latency (the re-plan cost) to compare it with the repair.
 
 ``benchmarks/bench_decision.py`` times them (the preview is < 5 ms at n = 150, m = 10).
@@ -34,7 +35,8 @@ def repair_estimate_s(state: MissionState, static: dynamics.Static, tasks: list[
     sc = static.scenario
     finish = _repair(np.asarray(tasks, np.int64), static.capable, state.agent_alive, state.time_s,
                      state.agent_finish_s.copy(), state.agent_position_m, state.agent_in_service,
-                     state.agent_service_left_s, dynamics.stop_left_s(state), state.route_table.copy(), state.route_len.copy(), sc.task_position_m,
+                     state.agent_service_left_s, dynamics.stop_left_s(state), state.route_table.copy(),
+                     state.route_len.copy(), sc.task_position_m,
                      static.dist_tt, static.dist_to_end, sc.agent_speed_mps, sc.task_duration_s, sc.agent_start_m,
                      sc.depot_position_m, static.route_end_code, insertion == "append")
     return float(finish[state.agent_alive].max())
@@ -42,14 +44,12 @@ def repair_estimate_s(state: MissionState, static: dynamics.Static, tasks: list[
 
 @njit(cache=True)
 def _repair(tasks, capable, alive, now_s, finish_s, pos, in_service, service_left, stop_left, route_table, route_len,
-            task_pos,
-            dist_tt, dist_to_end, speed, duration, start_pos, depots, route_end_code, append):
+            task_pos, dist_tt, dist_to_end, speed, duration, start_pos, depots, route_end_code, append):
     """:func:`dynamics.insert_task` of each task into the earliest-finishing capable live robot, on the given copies."""
     m = alive.shape[0]
     for task in tasks:
         _, after, at, _ = dynamics._bid_views(task, pos, in_service, service_left, stop_left, route_table, route_len,
-                                              task_pos,
-                                              dist_tt, dist_to_end, speed, duration, start_pos, depots,
+                                              task_pos, dist_tt, dist_to_end, speed, duration, start_pos, depots,
                                               route_end_code, append)
         best = -1
         for a in range(m):
@@ -69,6 +69,5 @@ def replan_preview_s(state: MissionState, static: dynamics.Static, unfinished: n
     ids = np.flatnonzero(unfinished)
     if ids.size == 0:
         return state.time_s
-    m = static.scenario.n_agents
-    ps = PlanningState(static.scenario, ids, state.agent_position_m, np.zeros(m), state.agent_alive)
+    ps = PlanningState(static.scenario, ids, state.agent_position_m, dynamics.stop_left_s(state), state.agent_alive)
     return state.time_s + plan(ps, "greedy").makespan_s
