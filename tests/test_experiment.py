@@ -27,7 +27,8 @@ def _strip(rows: list[dict]) -> list[dict]:
 
 def _row(**changes) -> dict:
     row = {c: 0 for c in ex.COLUMNS}
-    row.update(approach="glocal", planner="greedy", planner_latency_s=10.0, n_tasks=8, n_agents=4, failures=1,
+    row.update(approach="glocal", planner="greedy", planner_latency_s=10.0, disturbance="full", n_tasks=8, n_agents=4,
+               failures=1,
                rep=0, seed=123, makespan_s=1234.5678901234, initial_makespan_s=1000.1, wall_s=0.25)
     row.update(changes)
     return row
@@ -49,7 +50,7 @@ def test_jobs_cover_the_grid_once_and_keep_a_repetition_together():
     keys = [k for j in jobs for k in j.keys()]
     assert len(keys) == len(set(keys)) and set(keys) == ex.grid_keys(cfg)
     assert len(keys) == 2 * 2 * 2 * 3 * 2  # approaches x latencies x n_tasks x failures x reps
-    assert set(keys) == {(a, "greedy", lat, n, 4, f, rep) for a in ("glocal", "planner-only") for lat in (0.0, 30.0)
+    assert set(keys) == {(a, "greedy", lat, "full", n, 4, f, rep) for a in ("glocal", "planner-only") for lat in (0.0, 30.0)
                          for n in (8, 12) for f in (0, 1, 2) for rep in (0, 1)}
     assert len(jobs) == 2 * 2 and jobs[0].n_tasks == 12  # one job per (n_tasks, rep), largest first
     assert all(j.seed == ex.mission_seed(cfg.seed, j.n_tasks, j.n_agents, j.rep) for j in jobs)
@@ -80,6 +81,25 @@ def test_one_scenario_per_repetition_across_failure_counts():
     assert job.mission["min_holders"] == 4
     rows = ex.run_job(job)  # the real simulator: one scenario and initial plan for both failure counts
     assert len(rows) == 4 and len({r["initial_makespan_s"] for r in rows}) == 1
+
+
+def test_disturbance_axis_counts_other_kinds_on_the_same_missions():
+    cfg = ex.preset("smoke", n_tasks=(12,), n_agents=(6,), failures=(0, 2), reps=1,
+                    disturbances=("full", "partial", "temporary+new_tasks"))
+    assert cfg.mission["min_holders"] == 3  # the worst value of the axis: 2 full or 2 partial failures
+    (job,) = ex.plan_jobs(cfg)
+    rows = {(r["disturbance"], r["failures"], r["approach"]): r for r in ex.run_job(job)}
+    assert len(rows) == 3 * 2 * 2 and len({r["initial_makespan_s"] for r in rows.values()}) == 1
+    full, partial, mixed = (rows[(d, 2, "planner-only")] for d in ("full", "partial", "temporary+new_tasks"))
+    assert (full["failures_injected"], full["disturbances_injected"]) == (2, 2)
+    assert (partial["failures_injected"], partial["partial_failures_injected"]) == (0, partial["disturbances_injected"])
+    assert (mixed["temporary_stops_injected"], mixed["new_tasks_injected"], mixed["disturbances_injected"]) == (2, 2, 4)
+    assert mixed["planner_calls"] == 4 and mixed["tasks_completed"] == 14  # planner-only re-plans on every one
+    plain = ex.run_job(ex.plan_jobs(cfg.with_(disturbances=("full",)))[0])  # the full cells do not move
+    assert {k: v for k, v in rows[("full", 2, "glocal")].items() if k != "wall_s"} == next(
+        {k: v for k, v in r.items() if k != "wall_s"} for r in plain if (r["failures"], r["approach"]) == (2, "glocal"))
+    with pytest.raises(ValueError, match="disturbances: unknown disturbance 'broken'"):
+        cfg.with_(disturbances=("full+broken",))
 
 
 @pytest.mark.parametrize(("changes", "match"), [

@@ -36,17 +36,17 @@ import numpy as np
 
 from glocal_env.state import MissionResult
 
-KEY = ("approach", "planner", "planner_latency_s", "n_tasks", "n_agents", "failures", "rep")
+KEY = ("approach", "planner", "planner_latency_s", "disturbance", "n_tasks", "n_agents", "failures", "rep")
 """Columns identifying one mission of the grid (resume key; rows are sorted by it)."""
 COLUMNS = (*KEY, "seed", *(f.name for f in fields(MissionResult)), "wall_s")
 """``results.csv`` columns: the grid's :data:`KEY` (``planner_latency_s`` [s simulated],
-``failures`` the cell's configured count), the mission ``seed``, every field of
+``disturbance`` the kind(s) the cell's ``failures`` count, ``failures`` the cell's configured count), the mission ``seed``, every field of
 :class:`~glocal_env.state.MissionResult` under its own name (``makespan_s``,
 ``initial_makespan_s`` [s simulated], ``failures_injected`` what the mission actually injected,
 ``rounds`` ...), and ``wall_s`` the mission's wall time [s] (excluding the shared initial plan;
 the only column that varies between runs)."""
 _TYPES: dict[str, type] = {c: int for c in COLUMNS}
-_TYPES.update(approach=str, planner=str, planner_latency_s=float, wall_s=float)
+_TYPES.update(approach=str, planner=str, planner_latency_s=float, disturbance=str, wall_s=float)
 _TYPES.update({f.name: float for f in fields(MissionResult) if f.type in (float, "float")})
 RESULTS_FILE, SETTINGS_FILE = "results.csv", "experiment.json"
 
@@ -59,7 +59,11 @@ class ExperimentConfig:
 
     Attributes:
         approaches: policy names (:data:`policies.POLICY_NAMES`) or checkpoint ``*.zip`` paths.
-        n_tasks, n_agents, failures: grid values (tasks, robots, robot failures per mission).
+        n_tasks, n_agents, failures: grid values (tasks, robots, disturbances per mission).
+        disturbances: grid axis of disturbance kinds (:mod:`glocal_env.disturbances`) the
+            ``failures`` values count: ``"full"`` (default: the paper's robot failures,
+            ``n_failures``), ``"partial"``, ``"temporary"``, ``"new_tasks"``, or several joined
+            by ``+`` (``"full+partial"``: f of each).
         reps: repetitions per cell (>= 1).
         seed: base seed of every mission seed (:func:`mission_seed`).
         planners: planner names (``planners.PLANNER_NAMES``) for the initial plan and re-plans.
@@ -82,13 +86,19 @@ class ExperimentConfig:
     budgets: Mapping[str, tuple[int | None, int | None]] = field(default_factory=dict)
     planner_latencies_s: tuple[float, ...] | None = None
     mission: Mapping[str, Any] = field(default_factory=dict)
+    disturbances: tuple[str, ...] = ("full",)
 
     def __post_init__(self) -> None:
-        for name in ("approaches", "planners"):
+        for name in ("approaches", "planners", "disturbances"):
             v = _as_tuple(getattr(self, name), str, name)
             if not v:
                 raise ValueError(f"{name}: expected at least one name")
             object.__setattr__(self, name, tuple(dict.fromkeys(v)))
+        for value in self.disturbances:
+            try:
+                disturbance_kinds(value)
+            except ValueError as exc:
+                raise ValueError(f"disturbances: {exc}") from None
         for name, low in (("n_tasks", 1), ("n_agents", 1), ("failures", 0)):
             v = _as_tuple(getattr(self, name), (int, np.integer), name)
             if not v or min(v) < low:
@@ -121,10 +131,12 @@ class ExperimentConfig:
         try:
             from glocal_env.config import MissionConfig
 
-            worst = MissionConfig.from_kwargs(**mission, n_agents=min(self.n_agents), n_failures=max(self.failures))
+            worst = [MissionConfig.from_kwargs(**{**mission, **disturbance_fields(d, max(self.failures),
+                                                                                    mission.get("disturbances"))},
+                                               n_agents=min(self.n_agents)) for d in self.disturbances]
         except (TypeError, ValueError) as exc:
             raise type(exc)(f"mission: {exc}") from None
-        mission.setdefault("min_holders", worst.holders_per_capability)
+        mission.setdefault("min_holders", max(w.holders_per_capability for w in worst))
         object.__setattr__(self, "mission", dict(sorted(mission.items())))
 
     def with_(self, **changes: Any) -> ExperimentConfig:
@@ -151,6 +163,28 @@ class ExperimentConfig:
 
 LATENCY_FIELD = "planner_latency_s"
 """The ``MissionConfig`` field the latency sweep sets."""
+
+
+def disturbance_kinds(value: str) -> tuple[str, ...]:
+    """The kinds of one ``disturbances`` axis value (``"full+partial"`` -> ("full", "partial"))."""
+    from glocal_env.disturbances import DISTURBANCE_MODELS
+
+    kinds = tuple(k.strip() for k in str(value).split("+"))
+    for k in kinds:
+        if k not in DISTURBANCE_MODELS:
+            raise ValueError(f"unknown disturbance {k!r} in {value!r}; known: {', '.join(DISTURBANCE_MODELS)}")
+    return kinds
+
+
+def disturbance_fields(value: str, count: int, extra: Any = None) -> dict[str, Any]:
+    """``MissionConfig`` fields of a cell: ``count`` disturbances of each kind of ``value``, then ``extra`` specs.
+
+    ``full`` goes through ``n_failures`` (so the paper's cells are today's missions, seed for seed).
+    """
+    kinds = disturbance_kinds(value)
+    specs = [f"{k}:{count}" for k in kinds if k != "full" and count]
+    return {"n_failures": count if "full" in kinds else 0,
+            "disturbances": (*specs, *(extra or ()))}
 
 
 def _check_int(name: str, v: Any, low: int) -> int:
@@ -215,7 +249,7 @@ class Job:
     """All missions of one (planner, n_tasks, n_agents, rep) still to run, in one process.
 
     Attributes:
-        missions: (approach, failures, planner_latency_s) triples.
+        missions: (approach, failures, planner_latency_s, disturbance) tuples.
         factories: approach name -> policy factory registered by the caller, re-registered
             in the worker (a worker process does not share the caller's registry).
     """
@@ -225,7 +259,7 @@ class Job:
     n_agents: int
     rep: int
     seed: int
-    missions: tuple[tuple[str, int, float], ...]
+    missions: tuple[tuple[str, int, float, str], ...]
     population: int | None = None
     generations: int | None = None
     mission: Mapping[str, Any] = field(default_factory=dict)
@@ -233,7 +267,7 @@ class Job:
 
     def keys(self) -> list[tuple]:
         """The :data:`KEY` of each mission."""
-        return [(a, self.planner, lat, self.n_tasks, self.n_agents, f, self.rep) for a, f, lat in self.missions]
+        return [(a, self.planner, lat, d, self.n_tasks, self.n_agents, f, self.rep) for a, f, lat, d in self.missions]
 
 
 def run_job(job: Job) -> list[Row]:
@@ -247,9 +281,10 @@ def run_job(job: Job) -> list[Row]:
     planner = PlannerConfig(job.planner, population=job.population, generations=job.generations)
     rows = []
     for env_key, missions in _by_env(job.missions).items():
-        failures, latency_s = env_key
-        env = glocal_env.parallel_env(n_tasks=job.n_tasks, n_agents=job.n_agents, n_failures=failures,
-                                      planner=planner, **{LATENCY_FIELD: latency_s}, **job.mission)
+        failures, latency_s, disturbance = env_key
+        mission = {**job.mission, **disturbance_fields(disturbance, failures, job.mission.get("disturbances"))}
+        env = glocal_env.parallel_env(n_tasks=job.n_tasks, n_agents=job.n_agents, planner=planner,
+                                      **{LATENCY_FIELD: latency_s}, **mission)
         env.reset(seed=job.seed)  # the initial plan is computed (or found in the cache) here, untimed
         for approach in missions:
             policy = make_policy(approach)
@@ -258,17 +293,17 @@ def run_job(job: Job) -> list[Row]:
             wall_s = time.perf_counter() - t0
             rows.append({
                 "approach": approach, "planner": job.planner, "planner_latency_s": float(latency_s),
-                "n_tasks": job.n_tasks, "n_agents": job.n_agents, "failures": failures, "rep": job.rep,
+                "disturbance": disturbance, "n_tasks": job.n_tasks, "n_agents": job.n_agents, "failures": failures, "rep": job.rep,
                 "seed": job.seed, **r.to_dict(), "wall_s": wall_s,
             })
         env.close()
     return rows
 
 
-def _by_env(missions: Iterable[tuple[str, int, float]]) -> dict[tuple[int, float], list[str]]:
-    out: dict[tuple[int, float], list[str]] = {}
-    for approach, failures, latency_s in missions:
-        out.setdefault((failures, latency_s), []).append(approach)
+def _by_env(missions: Iterable[tuple[str, int, float, str]]) -> dict[tuple[int, float, str], list[str]]:
+    out: dict[tuple[int, float, str], list[str]] = {}
+    for approach, failures, latency_s, disturbance in missions:
+        out.setdefault((failures, latency_s, disturbance), []).append(approach)
     return out
 
 
@@ -284,7 +319,8 @@ def plan_jobs(config: ExperimentConfig, done: Iterable[tuple] = (),
     Largest instances first, so that a pool of workers ends evenly.
     """
     done = set(done)
-    every = tuple((a, f, lat) for f in config.failures for lat in config.latencies_s() for a in config.approaches)
+    every = tuple((a, f, lat, d) for d in config.disturbances for f in config.failures for lat in config.latencies_s()
+                  for a in config.approaches)
     jobs = []
     for planner in config.planners:
         for n_tasks in sorted(config.n_tasks, reverse=True):
@@ -306,7 +342,7 @@ def grid_keys(config: ExperimentConfig) -> set[tuple]:
 def sort_rows(rows: Iterable[Row], approaches: Sequence[str] = ()) -> list[Row]:
     """Rows in a deterministic order: by planner, latency, cell, rep, then ``approaches`` order / name."""
     order = {a: i for i, a in enumerate(approaches)}
-    return sorted(rows, key=lambda r: (r["planner"], r["planner_latency_s"], r["n_tasks"], r["n_agents"],
+    return sorted(rows, key=lambda r: (r["planner"], r["planner_latency_s"], r["disturbance"], r["n_tasks"], r["n_agents"],
                                        r["failures"], r["rep"], order.get(r["approach"], len(order)),
                                        r["approach"]))
 
@@ -489,8 +525,8 @@ def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence
                   reference: str = "planner-only") -> Report:
     """``summary.csv``, ``table1.csv`` (failures >= 1), ``repair.csv`` and the figures in ``out_dir``.
 
-    Figures 4-6 are drawn per (planner, latency) (file suffix ``_<planner>_<latency>s``
-    when the grid has several); with several latencies also ``latency_sweep.png`` and
+    Figures 4-6 are drawn per (planner, latency, disturbance) (file suffix
+    ``_<planner>_<latency>s`` / ``_<disturbance>`` when the grid has several); with several latencies also ``latency_sweep.png`` and
     ``latency_sweep.csv`` (break-even latency per cell).
     """
     from train import figures, stats
@@ -503,12 +539,15 @@ def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence
     files = [write_csv(out / "summary.csv", summary),
              write_csv(out / "table1.csv", [c for c in comparison if c["failures"] >= 1]),
              write_csv(out / "repair.csv", repair)]
-    combos = sorted({(r["planner"], r["planner_latency_s"]) for r in rows})
-    for planner, latency in combos:
-        suffix = "" if len(combos) == 1 else f"_{planner}_{latency:g}s"
-        mine = [r for r in rows if (r["planner"], r["planner_latency_s"]) == (planner, latency)]
+    combos = sorted({(r["planner"], r["planner_latency_s"], r["disturbance"]) for r in rows})
+    n_pl = len({c[:2] for c in combos})
+    n_dist = len({c[2] for c in combos})
+    for planner, latency, disturbance in combos:
+        suffix = ("" if n_pl == 1 else f"_{planner}_{latency:g}s") + ("" if n_dist == 1 else f"_{disturbance}")
+        group = (planner, latency, disturbance)
+        mine = [r for r in rows if (r["planner"], r["planner_latency_s"], r["disturbance"]) == group]
         files.append(figures.fig4_mean_makespan(
-            [s for s in summary if (s["planner"], s["planner_latency_s"]) == (planner, latency)],
+            [s for s in summary if (s["planner"], s["planner_latency_s"], s["disturbance"]) == group],
             approaches, out / f"fig4{suffix}.png"))
         files.append(figures.fig5_distributions(mine, approaches, out / f"fig5{suffix}.png"))
         for approach in approaches:
@@ -516,7 +555,7 @@ def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence
                 name = "fig6" if approach == "glocal" else f"fig6_{Path(approach).stem}"
                 files.append(figures.fig6_replans(mine, approach, out / f"{name}{suffix}.png"))
     sweep: list[Row] = []
-    if len({lat for _, lat in combos}) > 1 and comparison:
+    if len({c[1] for c in combos}) > 1 and comparison:
         sweep = stats.latency_sweep([c for c in comparison if c["failures"] >= 1])
         files.append(write_csv(out / "latency_sweep.csv", sweep))
         files.append(figures.latency_sweep(comparison, out / "latency_sweep.png"))

@@ -43,6 +43,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--tasks", nargs="+", type=int, default=None, metavar="N", help="task counts n_tasks")
     p.add_argument("--agents", nargs="+", type=int, default=None, metavar="M", help="robot counts n_agents")
     p.add_argument("--failures", nargs="+", type=int, default=None, metavar="F", help="failure counts")
+    p.add_argument("--disturbances", nargs="+", default=None, metavar="KIND",
+                   help="grid axis: what the --failures counts are: full (default, the paper's robot failures), "
+                        "partial, temporary, new_tasks, or kinds joined by + (full+partial: that many of each)")
     p.add_argument("--reps", type=int, default=None, help="repetitions per cell")
     p.add_argument("--seed", type=int, default=None, help="base seed (default 0)")
     p.add_argument("--planner", nargs="+", default=None, metavar="NAME",
@@ -87,13 +90,14 @@ def format_report(report: Report) -> str:
     each approach's tests against the reference, local-repair rates and break-even latencies."""
     by_cell: dict[tuple, list[dict]] = {}
     for s in report.summary:
-        by_cell.setdefault((s["planner"], s["planner_latency_s"]), []).append(s)
-    tests = {(c["planner"], c["planner_latency_s"], c["n_tasks"], c["n_agents"], c["failures"], c["approach"]): c
-             for c in report.comparison if c["failures"] >= 1}
+        by_cell.setdefault((s["planner"], s["planner_latency_s"], s["disturbance"]), []).append(s)
+    tests = {(c["planner"], c["planner_latency_s"], c["disturbance"], c["n_tasks"], c["n_agents"], c["failures"],
+              c["approach"]): c for c in report.comparison if c["failures"] >= 1}
     width = max([len(s["approach"]) for s in report.summary] + [8])
     lines = []
-    for (planner, latency), summary in by_cell.items():
-        lines.append(f"planner {planner}, re-plan latency {latency:g} s; makespan [s]")
+    for (planner, latency, disturbance), summary in by_cell.items():
+        kind = "" if disturbance == "full" else f", disturbances: {disturbance} (fail = count of each)"
+        lines.append(f"planner {planner}, re-plan latency {latency:g} s{kind}; makespan [s]")
         lines.append(f"{'tasks':>5} {'robots':>6} {'fail':>4}  {'approach':<{width}} {'n':>3} "
                      f"{'median':>9} {'mean':>9} {'IQR':>8} {'planner':>7} {'local':>6}  tests vs planner-only")
         previous = None
@@ -102,7 +106,7 @@ def format_report(report: Report) -> str:
             if previous is not None and cell[:1] != previous[:1]:
                 lines.append("")
             previous = cell
-            test = tests.get((planner, latency, *cell, s["approach"]))
+            test = tests.get((planner, latency, disturbance, *cell, s["approach"]))
             comparison = (f"  rank-sum p={test['ranksum_p']:.1e}, signed-rank p={test['signed_rank_p']:.1e}, "
                           f"A12={test['a12']:.2f}" if test else "")
             lines.append(f"{cell[0]:>5} {cell[1]:>6} {cell[2]:>4}  {s['approach']:<{width}} {s['missions']:>3} "
@@ -112,7 +116,8 @@ def format_report(report: Report) -> str:
     lines.append("planner / local: mean re-plans by the planner / failures repaired by the agents per mission")
     for r in report.repair:
         if r["local_repairs"]:
-            lines.append(f"local-repair success rate, {r['approach']} ({r['planner']}, {r['planner_latency_s']:g} s), "
+            kind = "" if r["disturbance"] == "full" else f", {r['disturbance']}"
+            lines.append(f"local-repair success rate, {r['approach']} ({r['planner']}, {r['planner_latency_s']:g} s{kind}), "
                          f"{r['n_tasks']} tasks: {100 * r['local_repair_rate']:.0f} % "
                          f"({r['local_repairs']} of {r['local_repairs'] + r['planner_calls']} failures; "
                          f"paper: {PAPER_REPAIR_RATE})")
@@ -134,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         n_tasks=tuple(args.tasks) if args.tasks else None,
         n_agents=tuple(args.agents) if args.agents else None,
         failures=tuple(args.failures) if args.failures else None,
+        disturbances=tuple(args.disturbances) if args.disturbances else None,
         reps=args.reps, seed=args.seed,
         planners=tuple(args.planner) if args.planner else None,
         population=args.population, generations=args.generations,

@@ -2,7 +2,7 @@
 
 Rows are plain dicts, one per mission (the columns of ``results.csv``, see
 :data:`train.experiment.COLUMNS`). A *cell* is one point of the grid:
-``(planner, planner_latency_s, n_tasks, n_agents, failures)``; a cell holds one row per
+``(planner, planner_latency_s, disturbance, n_tasks, n_agents, failures)``; a cell holds one row per
 approach and repetition. Missions of the same cell and repetition share their seed
 (common random numbers), so approaches are compared *paired by repetition*.
 
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import stats as sps
 
-CELL = ("planner", "planner_latency_s", "n_tasks", "n_agents", "failures")
+CELL = ("planner", "planner_latency_s", "disturbance", "n_tasks", "n_agents", "failures")
 REFERENCE = "planner-only"
 
 Row = dict[str, Any]
@@ -160,7 +160,7 @@ def repair_share(rows: Iterable[Row]) -> list[Row]:
     ``local_repair_rate = local_repairs / (local_repairs + planner_calls)`` (the paper
     reports 67-88 % for GLocal; planner-only scores 0 by construction).
     """
-    keys = ("planner", "planner_latency_s", "n_tasks", "n_agents", "approach")
+    keys = ("planner", "planner_latency_s", "disturbance", "n_tasks", "n_agents", "approach")
     out = []
     for key, group in _group((r for r in rows if int(r["failures"]) >= 1), keys).items():
         repairs = sum(int(r["local_repairs"]) for r in group)
@@ -195,7 +195,7 @@ def latency_sweep(comparison: Iterable[Row]) -> list[Row]:
 
     ``comparison`` is :func:`compare`'s output; uses its mean paired difference.
     """
-    keys = ("planner", "n_tasks", "n_agents", "failures", "approach")
+    keys = ("planner", "disturbance", "n_tasks", "n_agents", "failures", "approach")
     out = []
     for key, group in _group(comparison, keys).items():
         group = sorted(group, key=lambda r: float(r["planner_latency_s"]))
