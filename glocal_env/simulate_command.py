@@ -33,6 +33,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--agents", type=int, default=10, help="number of robots m (default 10)")
     p.add_argument("--capabilities", type=int, default=3, help="number of capabilities k (default 3)")
     p.add_argument("--failures", type=int, default=1, help="robot failures to inject, < agents (default 1)")
+    p.add_argument("--disturbance", nargs="+", default=None, metavar="SPEC",
+                   help="further disturbances, KIND[:COUNT][:KEY=VALUE,...]: partial:2 temporary:1:max_duration_s=3000 "
+                        "new_tasks:3:timing=rate,rate_per_s=1e-4 (glocal_env.disturbances; --failures stays the "
+                        "count of full failures)")
     p.add_argument("--scenario", type=Path, default=None,
                    help="a glocal scenario JSON file instead of a generated one (--tasks/--agents/--capabilities ignored)")
     p.add_argument("--approach", default="glocal",
@@ -59,7 +63,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def _env_config(args: argparse.Namespace) -> dict[str, Any]:
-    config: dict[str, Any] = {"n_failures": args.failures}
+    config: dict[str, Any] = {"n_failures": args.failures, "disturbances": tuple(args.disturbance or ())}
     if args.scenario is not None:
         from glocal_env.scenario_io import load_scenario
 
@@ -81,6 +85,10 @@ def _summary(args: argparse.Namespace, result: MissionResult) -> str:
         f"local repairs {r.local_repairs}, planner calls {r.planner_calls}"
         + (f"; background plans {r.plans_requested}: adopted {r.plans_adopted}, rejected {r.plans_rejected}, "
            f"discarded {r.plans_discarded}" if r.plans_requested else ""),
+        *([f"other disturbances: partial failures {r.partial_failures_injected}, temporary stops "
+           f"{r.temporary_stops_injected}, new tasks {r.new_tasks_injected} ({r.disturbances_not_injected} not injected)"]
+          if r.disturbances_injected > r.failures_injected or r.disturbances_not_injected > r.failures_not_injected
+          else []),
         f"tasks completed {r.tasks_completed}, repeated {r.repeated_tasks}, "
         f"negotiation rounds {r.rounds} ({r.rounds_failed} failed)",
     ]

@@ -8,7 +8,11 @@ robots' *interact* states.
 The map (:meth:`MissionViewer.draw`): tasks coloured by required capability (tab10),
 completed tasks small and grey, the task under negotiation boxed, orphaned tasks
 ringed in red; each live robot a numbered triangle with its remaining route as a polyline
-from its position (tab20b shades); failed robots a red X where they failed. Axes in km.
+from its position (tab20b shades); failed robots a red X where they failed. Other
+disturbances (:mod:`glocal_env.disturbances`): a robot that lost a capability carries a
+spanner mark (a hammer-and-pick glyph) with the lost capability's colour, a stopped robot
+a pause mark, and new tasks a star once they have appeared (tasks not yet released are
+not drawn). Axes in km.
 
 A :class:`MissionViewer` owns one matplotlib figure and redraws it in place, so
 rendering every step costs no figure creation; the module-level ``render_*``
@@ -53,15 +57,21 @@ def _details(details: dict[str, Any]) -> str:
 def render_ansi(state: MissionState, scenario: Scenario, pending: Round | None = None) -> str:
     """A text timeline: time, progress, failures, negotiation, one line per robot, recent events."""
     n = scenario.n_tasks
-    head = f"t = {state.time_s:.1f} s | tasks done {int(state.task_done.sum())}/{n} | failures {len(state.failures)}"
+    released = int(np.count_nonzero(state.task_released))
+    head = (f"t = {state.time_s:.1f} s | tasks done {int(state.task_done.sum())}/{released}"
+            + (f" (+{n - released} to come)" if released < n else "") + f" | failures {len(state.failures)}")
     if state.failures:
         head += " (" + ", ".join(f"{agent_name(a)} at {t:.0f} s" for a, t in state.failures) + ")"
     lines = [head]
+    other = [(t, kind, d) for t, kind, d in state.disturbances if kind != "full"]
+    if other:
+        lines.append("disturbances: " + ", ".join(_disturbance_text(t, kind, d) for t, kind, d in other))
     if np.isfinite(state.waiting_for_plan_until_s):
         lines.append(f"waiting for a new plan until {state.waiting_for_plan_until_s:.1f} s")
     if pending is not None:
-        lines.append(f"negotiating task {pending.task} of {agent_name(pending.failed_robot)} "
-                     f"(initiator {agent_name(pending.initiator)}, {pending.tasks_left} left in this failure)")
+        whose = "new task" if pending.failed_robot < 0 else f"{pending.kind} of {agent_name(pending.failed_robot)}"
+        lines.append(f"negotiating task {pending.task} ({whose}; "
+                     f"initiator {agent_name(pending.initiator)}, {pending.tasks_left} left in this disturbance)")
     lines.append(f"{'robot':<10}{'state':<18}{'x [m]':>11}{'y [m]':>11}{'left':>6}{'finish [s]':>12}  next tasks")
     for a, fsm in enumerate(_fsm(state, pending)):
         x, y = state.agent_position_m[a]
@@ -75,6 +85,16 @@ def render_ansi(state: MissionState, scenario: Scenario, pending: Round | None =
         lines.append("recent events:")
         lines += [f"  {t:>10.1f}  {kind:<15}{_details(d)}" for t, kind, d in state.events[-RECENT_EVENTS:]]
     return "\n".join(lines)
+
+
+def _disturbance_text(t: float, kind: str, d: dict[str, Any]) -> str:
+    if kind == "partial":
+        return f"{agent_name(d['robot'])} lost capability {d['lost_capability']} at {t:.0f} s"
+    if kind == "temporary":
+        return f"{agent_name(d['robot'])} stopped {t:.0f}-{t + d['stop_s']:.0f} s"
+    if kind == "new_tasks":
+        return f"task {d['task']} appeared at {t:.0f} s"
+    return f"{kind} at {t:.0f} s ({_details(d)})"
 
 
 # --------------------------------------------------------------------------- map
@@ -127,7 +147,7 @@ class MissionViewer:
         caps = scenario.task_required_capability
         if done.any():
             ax.scatter(pos_km[done, 0], pos_km[done, 1], s=10, c="0.75", zorder=1)
-        todo = ~done
+        todo = ~done & np.asarray(state.task_released, dtype=bool)
         if todo.any():
             ax.scatter(pos_km[todo, 0], pos_km[todo, 1], s=22, c=[cap_cmap(int(c) % cap_cmap.N) for c in caps[todo]],
                        edgecolors="none", zorder=2)
@@ -142,6 +162,21 @@ class MissionViewer:
                 ax.plot(path[:, 0], path[:, 1], "-", color=colour, lw=0.9, alpha=0.8, zorder=3)
             ax.scatter(agent_km[a, 0], agent_km[a, 1], marker="^", s=60, color=colour, edgecolors="k",
                        linewidths=0.6, zorder=5)
+        new = np.array([d["task"] for _, _, d in state.disturbances if d.get("task", -1) >= 0], np.int64)
+        if new.size:
+            ax.scatter(pos_km[new, 0], pos_km[new, 1], marker="*", s=140, facecolors="none", edgecolors="k",
+                       linewidths=0.8, zorder=4)
+        lost = {}
+        for _, _, d in state.disturbances:
+            if d.get("lost_capability", -1) >= 0:
+                lost.setdefault(d["robot"], d["lost_capability"])
+        for a, c in lost.items():
+            if state.agent_alive[a]:
+                ax.scatter(agent_km[a, 0], agent_km[a, 1], marker="$\u2692$", s=160, color=cap_cmap(c % cap_cmap.N),
+                           edgecolors="k", linewidths=0.3, zorder=8)
+        stopped = np.flatnonzero(state.stopped() & np.asarray(state.agent_alive, dtype=bool))
+        if stopped.size:
+            ax.scatter(agent_km[stopped, 0], agent_km[stopped, 1], marker="$\u2016$", s=140, c="k", zorder=8)
         failed = ~np.asarray(state.agent_alive, dtype=bool)
         if failed.any():
             ax.scatter(agent_km[failed, 0], agent_km[failed, 1], marker="X", s=90, c="red", edgecolors="k",
@@ -161,6 +196,12 @@ class MissionViewer:
                     Line2D([], [], ls="", marker="s", mfc="none", mec="k", label="under negotiation"),
                     Line2D([], [], ls="", marker="^", color="0.4", mec="k", label="robot + route"),
                     Line2D([], [], ls="", marker="X", color="red", mec="k", label="failed robot")]
+        if lost:
+            handles.append(Line2D([], [], ls="", marker="$\u2692$", color="0.3", ms=10, label="lost a capability"))
+        if any(kind == "temporary" for _, kind, _ in state.disturbances):
+            handles.append(Line2D([], [], ls="", marker="$\u2016$", color="k", ms=10, label="stopped robot"))
+        if new.size:
+            handles.append(Line2D([], [], ls="", marker="*", mfc="none", mec="k", ms=10, label="new task"))
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
         ax.set_title(f"t = {state.time_s:.0f} s   done {int(done.sum())}/{scenario.n_tasks}   "
                      f"failures {len(state.failures)}", fontsize=10)

@@ -306,3 +306,47 @@ def test_deterministic_across_processes():
 
     a, b = once(), once()
     assert a == b and len(a["disturbances"]) >= 5
+
+
+def test_env_api_and_rendering_with_every_kind():
+    pytest.importorskip("matplotlib")
+    from pettingzoo.test import api_test, parallel_api_test, render_test, seed_test
+
+    import glocal_env
+    from glocal_env.viewer import MissionViewer, render_ansi
+
+    for dist in (["partial:2"], ["temporary:2"], ["new_tasks:2"], [f"{k}:1" for k in KINDS]):
+        kw = dict(n_tasks=12, n_agents=5, n_failures=0, planner="greedy", disturbances=dist)
+        parallel_api_test(glocal_env.parallel_env(**kw), num_cycles=100)
+        parallel_api_test(glocal_env.parallel_env(obs_mode="dict", **kw), num_cycles=100)
+        api_test(glocal_env.env(**kw), num_cycles=100)
+        seed_test(lambda kw=kw: glocal_env.env(**kw), num_cycles=100)
+    render_test(lambda render_mode=None: glocal_env.env(render_mode=render_mode, **kw))
+    env = glocal_env.parallel_env(obs_mode="dict", **{**kw, "n_tasks": 30, "disturbances": [f"{k}:2" for k in KINDS]})
+    obs, infos = env.reset(seed=3)
+    seen = set()
+    while env.agents:
+        info = infos[env.agents[0]]
+        r = env.mission.pending
+        if r is not None:
+            seen.add(info["disturbance_kind"])
+            assert info["disturbance_kind"] == r.kind and info["new_task"] == r.new_task
+            assert info["lost_capability"] == r.lost_capability
+            assert info["disturbed_robot"] == (None if r.failed_robot < 0 else f"robot_{r.failed_robot}")
+            for a in env.agents:
+                assert env.observation_space(a).contains(obs[a])
+                if not env.mission.state.agent_alive[env.agent_name_mapping[a]]:
+                    continue  # the robot that has just failed observes zeros
+                d = obs[a]["disturbance"]
+                assert d[list(KINDS).index(r.kind)] == 1.0
+                if r.lost_capability >= 0:
+                    assert d[7 + r.lost_capability] == 1.0
+            stopped = [a for a in env.agents if infos[a]["fsm_state"] == "stopped"]
+            assert all(obs[a]["disturbance"][5] == 1.0 for a in stopped)
+        obs, _, _, _, infos = env.step({a: np.array([1.0], np.float32) for a in env.agents})
+    assert seen == set(KINDS)
+    m = env.mission
+    text = render_ansi(m.state, m.scenario)
+    assert "lost capability" in text and "stopped" in text and "appeared" in text
+    frame = MissionViewer(dpi=40).rgb(m.state, m.scenario)
+    assert frame.ndim == 3 and frame.shape[2] == 3

@@ -35,6 +35,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--failures", nargs="+", type=int, default=d.failures, metavar="F",
                    help=f"failure counts drawn per episode (default {' '.join(map(str, d.failures))})")
     p.add_argument("--agents", type=int, default=d.agents, help=f"robots (default {d.agents})")
+    p.add_argument("--disturbance", nargs="+", default=None, metavar="SPEC",
+                   help="further disturbances in every training mission, KIND[:COUNT][:KEY=VALUE,...] "
+                        "(partial:1 temporary:1 new_tasks:2; glocal_env.disturbances)")
     p.add_argument("--planners", nargs="+", default=d.planners, metavar="SPEC",
                    help=f"planner specs drawn per episode, NAME or ga:POPxGEN (default {' '.join(d.planners)})")
     p.add_argument("--envs", type=int, default=d.n_envs, help=f"env copies (default {d.n_envs})")
@@ -99,7 +102,8 @@ def run_train(args: argparse.Namespace) -> int:
                          ent_coef=args.ent_coef, seed=args.seed, checkpoint_every=args.checkpoint_every,
                          threads=args.threads, bid_mode=args.bid_mode, log_std_init=args.log_std_init,
                          pretrain_steps=args.pretrain_steps, teacher=args.teacher, eval_every=args.eval_every,
-                         eval_missions=args.eval_missions)
+                         eval_missions=args.eval_missions,
+                         env_kwargs=(("disturbances", tuple(args.disturbance)),) if args.disturbance else ())
     if args.resume is not None and not args.resume.is_file():
         raise FileNotFoundError(f"--resume: {args.resume} does not exist")
     train(config, args.out, resume=args.resume, progress=not args.no_progress)
