@@ -1,6 +1,7 @@
 """Speed of the glocal_v0 environment: whole missions, decision steps, PettingZoo's benchmark.
 
     python benchmarks/bench_env.py [--tasks 150] [--agents 10] [--failures 3] [--missions 30] [--perf-seconds]
+    python benchmarks/bench_env.py --disturbances partial:3 temporary:3 new_tasks:3 --skip-pettingzoo
 
 - mission: one whole ``run_episode`` (reset with a fresh seed - so the greedy initial plan
   is computed, not cached - then every decision to the end) under the willingness policy
@@ -9,6 +10,9 @@
   round or the end) on steps whose round did not call the planner. Target <= 100 us.
 - policy act: one ``WillingnessPolicy.act`` over the live robots.
 - PettingZoo ``performance_benchmark`` on the AEC env (random bids, 5 s; its own figure).
+- with ``--disturbances``: the same missions also with those disturbances added to the
+  ``--failures`` full failures (:mod:`glocal_env.disturbances`), and the ratio of the
+  median whole-mission times (target: 3 of each kind within 2x of full failures alone).
 
 Both wall-clock and process CPU time are printed: on a busy machine the CPU time is the
 closer estimate of what the code costs (wall time includes waiting for a core).
@@ -36,9 +40,10 @@ def _clocks() -> tuple[float, float]:
     return time.perf_counter(), time.process_time()
 
 
-def time_missions(n_tasks: int, n_agents: int, n_failures: int, missions: int) -> dict[str, float]:
+def time_missions(n_tasks: int, n_agents: int, n_failures: int, missions: int,
+                  disturbances: tuple[str, ...] = ()) -> dict[str, float]:
     """Whole missions (fresh seeds) and, inside them, per-step and per-act times [s], wall and CPU."""
-    env = _env(n_tasks, n_agents, n_failures)
+    env = _env(n_tasks, n_agents, n_failures, disturbances=disturbances)
     policy = WillingnessPolicy()
     run_episode(env, policy, seed=10_000)  # JIT compilation and caches
     mission, step, act = [], [], []  # (wall, cpu) pairs
@@ -47,7 +52,7 @@ def time_missions(n_tasks: int, n_agents: int, n_failures: int, missions: int) -
         t0 = _clocks()
         result = run_episode(env, policy, seed=seed)
         mission.append(np.subtract(_clocks(), t0))
-        failures += result.failures_injected
+        failures += result.disturbances_injected
         repairs += result.local_repairs
         obs, _ = env.reset(seed=seed)  # the plan is cached now: replay the mission step by step
         while env.agents:
@@ -92,10 +97,26 @@ def main() -> None:
     p.add_argument("--failures", type=int, default=3)
     p.add_argument("--missions", type=int, default=30, help="missions (seeds 0..N-1) to time")
     p.add_argument("--skip-pettingzoo", action="store_true", help="skip the 5 s PettingZoo benchmark")
+    p.add_argument("--disturbances", nargs="+", default=(), metavar="SPEC",
+                   help="also time missions with these disturbances added (e.g. partial:3 temporary:3 new_tasks:3)")
     a = p.parse_args()
     r = time_missions(a.tasks, a.agents, a.failures, a.missions)
     print(f"glocal_v0, n={a.tasks} m={a.agents} f={a.failures}, willingness policy, greedy planner, "
           f"{a.missions} missions")
+    _print(r)
+    if a.disturbances:
+        d = time_missions(a.tasks, a.agents, a.failures, a.missions, tuple(a.disturbances))
+        print(f"\nthe same missions with {' '.join(a.disturbances)} added")
+        _print(d)
+        wall, cpu = d["mission_median_s"] / r["mission_median_s"]
+        print(f"{'whole mission, median, ratio':<36}{wall:>10.2f}x{cpu:>10.2f}x  <= 2x")
+    if not a.skip_pettingzoo:
+        pz = pettingzoo_benchmark(a.tasks, a.agents, a.failures)
+        print(f"{'pettingzoo performance_benchmark':<36}{pz['turns_per_s']:>11,.0f} turns/s, "
+              f"{pz['cycles_per_s']:,.0f} cycles/s")
+
+
+def _print(r: dict[str, float]) -> None:
     print(f"{'measure':<36}{'wall':>11}{'CPU':>11}  target")
     rows = [("whole mission, median", "mission_median_s", 1e3, "ms", "<= 20 ms"),
             ("whole mission, max", "mission_max_s", 1e3, "ms", ""),
@@ -106,12 +127,8 @@ def main() -> None:
         wall, cpu = r[key] * factor
         print(f"{label:<36}{wall:>8.1f} {unit}{cpu:>8.1f} {unit}  {target}")
     print(f"{'steps timed (+ steps with planner)':<36}{r['steps']:>8} (+{r['planner_steps']})")
-    print(f"{'failures injected per mission':<36}{r['failures_per_mission']:>11.2f}  "
+    print(f"{'disturbances injected per mission':<36}{r['failures_per_mission']:>11.2f}  "
           f"(local repairs {r['local_repair_share']:.0%})")
-    if not a.skip_pettingzoo:
-        pz = pettingzoo_benchmark(a.tasks, a.agents, a.failures)
-        print(f"{'pettingzoo performance_benchmark':<36}{pz['turns_per_s']:>11,.0f} turns/s, "
-              f"{pz['cycles_per_s']:,.0f} cycles/s")
 
 
 if __name__ == "__main__":

@@ -550,7 +550,8 @@ def remove_tasks(state: MissionState, static: Static, robot: int, tasks: object)
     """Take ``tasks`` out of ``robot``'s route (progress of one in execution is lost); update its planned finish."""
     n_route = int(state.route_len[robot])
     row = state.route_table[robot]
-    drop = np.isin(row[:n_route], np.asarray(tasks, np.int64))
+    gone = {int(j) for j in tasks}
+    drop = np.array([j in gone for j in row[:n_route].tolist()], bool)
     if not drop.any():
         return
     if state.agent_in_service[robot] and drop[0]:

@@ -209,13 +209,15 @@ class Mission:
         strike = sched.models[s].strike(world, sched.uniforms[s][k])
         i = len(st.disturbances)
         if strike is None:
+            # who qualifies changes only when a completion enters the team's knowledge or a robot resumes
             late = st.task_done & (st.task_done_s > horizon)
             c = min(float(st.task_done_s[late].min()) if late.any() else math.inf,
-                    dynamics.next_completion_s(st, self.static), dynamics.next_resume_s(st))
+                    dynamics.next_completion_s(st, self.static))
+            c = min(c + lag, dynamics.next_resume_s(st))
             if not math.isfinite(c):  # nothing left that could change who qualifies
                 sched.drop(s)
                 return False
-            retry = max(t_f + cfg.tick_s, cfg.tick_s * math.ceil((c + lag) / cfg.tick_s - 1e-9))
+            retry = max(t_f + cfg.tick_s, cfg.tick_s * math.ceil(c / cfg.tick_s - 1e-9))
             st.events.append((t_f, "skip_failure", {"failure": i, "kind": sched.specs[s].kind, "retry_s": retry}))
             sched.due_s[s] = retry
             return False

@@ -286,26 +286,21 @@ def test_user_models_plug_in():
         DISTURBANCE_MODELS.pop("test_stop_first", None)
 
 
-_SUBPROCESS = """
-import json
-from glocal_env.config import MissionConfig
-from tests.test_mission import run, scrambled
-cfg = MissionConfig(n_tasks=30, n_agents=6, n_failures=1, planner="greedy", comm_loss_prob=0.3,
-                    disturbances=["partial:2", "temporary:2", "new_tasks:2:timing=rate,rate_per_s=2e-4"])
-m = run(cfg, 7, scrambled)
-print(json.dumps({"result": m.result().to_dict(), "completions": [[int(j), int(a), float(t)] for j, a, t in m.state.completions],
-                  "disturbances": [[float(t), k, d] for t, k, d in m.state.disturbances]}))
-"""
+def mixed_mission_record() -> dict:
+    cfg = MissionConfig(n_tasks=30, n_agents=6, n_failures=1, planner="greedy", comm_loss_prob=0.3,
+                        disturbances=["partial:2", "temporary:2", "new_tasks:2:timing=rate,rate_per_s=2e-4"])
+    m = run(cfg, 7, POLICIES["scrambled"])
+    return json.loads(json.dumps({
+        "result": m.result().to_dict(), "completions": [[int(j), int(a), float(t)] for j, a, t in m.state.completions],
+        "disturbances": [[float(t), k, {n: float(v) for n, v in d.items()}] for t, k, d in m.state.disturbances]}))
 
 
 def test_deterministic_across_processes():
-    def once() -> dict:
-        out = subprocess.run([sys.executable, "-c", _SUBPROCESS], capture_output=True, text=True, check=True,
-                             cwd=str(Path(__file__).resolve().parents[1]))
-        return json.loads(out.stdout)
-
-    a, b = once(), once()
-    assert a == b and len(a["disturbances"]) >= 5
+    code = "import json; from tests.test_disturbances import mixed_mission_record as r; print(json.dumps(r()))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=str(Path(__file__).resolve().parents[1]))
+    here = mixed_mission_record()
+    assert json.loads(out.stdout) == here and len(here["disturbances"]) >= 5
 
 
 def test_env_api_and_rendering_with_every_kind():
@@ -350,3 +345,29 @@ def test_env_api_and_rendering_with_every_kind():
     assert "lost capability" in text and "stopped" in text and "appeared" in text
     frame = MissionViewer(dpi=40).rgb(m.state, m.scenario)
     assert frame.ndim == 3 and frame.shape[2] == 3
+
+
+@pytest.mark.parametrize("policy", sorted(POLICIES))
+@pytest.mark.parametrize("disturbances", [
+    ("partial:2",), ("temporary:2:min_duration_s=50,max_duration_s=800",), ("new_tasks:2",),
+    ("partial:1", "temporary:2:min_duration_s=20,max_duration_s=500", "new_tasks:2:timing=rate,rate_per_s=0.002"),
+])
+def test_event_driven_equals_tick_reference(policy, disturbances):
+    from tests.tick_reference import run_reference
+
+    for seed in range(3):
+        sc = generate_scenario(14, 6, 3, seed=seed, area_m=15_000.0, duration_range_s=(10, 300),
+                               capabilities_per_agent=(1, 3), min_holders=3)
+        cfg = MissionConfig(scenario=sc, planner="greedy", n_failures=1, disturbances=disturbances)
+        m = run(cfg, seed, POLICIES[policy])
+        ref_state, counts = run_reference(cfg, seed, POLICIES[policy])
+        got, want = m.state.completions, ref_state.completions
+        assert [(j, a) for j, a, _ in got] == [(j, a) for j, a, _ in want]
+        np.testing.assert_allclose([t for *_, t in got], [t for *_, t in want], rtol=1e-9, atol=1e-6)
+        assert [(t, k, d["robot"]) for t, k, d in m.state.disturbances] == [
+            (t, k, d["robot"]) for t, k, d in ref_state.disturbances]
+        res = m.result()
+        assert res.makespan_s == pytest.approx(counts["makespan_s"], rel=1e-9)
+        for key in ("planner_calls", "local_repairs", "failures_not_injected", "disturbances_not_injected", "rounds",
+                    "rounds_failed"):
+            assert getattr(res, key) == counts[key], key

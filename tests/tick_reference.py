@@ -1,11 +1,12 @@
 """Plain tick-by-tick reference of :class:`glocal_env.mission.Mission` (tests only).
 
 Steps the clock one tick at a time, moves every robot by one tick's worth of travel
-and work, and checks at every tick for plan arrivals, failures (retrying a postponed
-failure every tick) and the end. Motion and scheduling are written independently of
-:mod:`glocal_env.mission` / ``dynamics.advance``; the decision rules (eq. 5, victim
-qualification, reply visibility, winner, insertion) are the shared ones, since they
-are what both must agree on.
+and work (a stopped robot stands still until it resumes, mid-tick if need be), and
+checks at every tick for plan arrivals, disturbances (retrying a postponed one every
+tick) and the end. Motion and scheduling are written independently of
+:mod:`glocal_env.mission` / ``dynamics.advance``; the decision rules (eq. 5 and the
+other timings, the disturbance draws and models' choices, reply visibility, winner,
+insertion and removal) are the shared ones, since they are what both must agree on.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ import numpy as np
 
 from glocal_env import dynamics
 from glocal_env.config import MissionConfig
+from glocal_env.disturbances import Schedule, World
 from glocal_env.mission import initial_plan
-from glocal_env.scenario import generate_scenario
+from glocal_env.scenario import Scenario, generate_scenario
 from glocal_env.state import MissionState, Round
 from planners import PlanningState, plan
 
@@ -30,9 +32,14 @@ def _tick(state: MissionState, static: dynamics.Static, dt: float) -> None:
     sc = static.scenario
     t0 = state.time_s
     for a in range(sc.n_agents):
+        until = state.agent_stopped_until_s[a]
+        if until > t0 + dt:
+            continue  # stopped for the whole tick
+        if until <= t0 + dt:
+            state.agent_stopped_until_s[a] = np.nan
         if not state.agent_alive[a] or state.route_len[a] == 0:
             continue
-        budget = dt
+        budget = dt - max(0.0, until - t0) if until == until else dt
         v = float(sc.agent_speed_mps[a])
         while budget > 0 and state.route_len[a] > 0:
             j = int(state.route_table[a, 0])
@@ -71,32 +78,31 @@ def _tick(state: MissionState, static: dynamics.Static, dt: float) -> None:
 def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn) -> tuple[MissionState, dict[str, int | float]]:
     """Run the mission tick by tick; returns the final state and the counters of ``MissionResult``."""
     cfg = config
-    s_scen, s_plan, s_fail, s_reply, s_comm = np.random.SeedSequence(seed).spawn(5)
-    scenario = cfg.scenario if cfg.scenario is not None else generate_scenario(
+    root = np.random.SeedSequence(seed)
+    s_scen, s_plan, s_fail, s_reply, s_comm = root.spawn(5)
+    base = cfg.scenario if cfg.scenario is not None else generate_scenario(
         cfg.n_tasks, cfg.n_agents, cfg.n_capabilities, seed=np.random.default_rng(s_scen), min_holders=cfg.holders_per_capability)
+    sched = Schedule(cfg, root, (s_fail, s_reply, s_comm), base, fixed=cfg.scenario is not None)  # the shared draws
+    scenario = sched.scenario
     plan_seed = int(s_plan.generate_state(1, np.uint64)[0] >> np.uint64(1))
-    static, first = initial_plan(scenario, cfg.planner, plan_seed)
+    static, first = initial_plan(scenario, cfg.planner, plan_seed, base.n_tasks)
     replan_rng = np.random.default_rng(s_plan.spawn(1)[0])
-    fail_u = np.random.default_rng(s_fail).random((cfg.n_failures, 2))
-    reply_rngs = [np.random.default_rng(s) for s in s_reply.spawn(cfg.n_failures)]
-    lost = np.random.default_rng(s_comm).geometric(1.0 - cfg.comm_loss_prob, size=cfg.n_failures) - 1
     st = dynamics.initial_state(static, first.routes, first.finish_times_s)
+    st.task_released[base.n_tasks:] = False
+    capable = static.capable.copy()
     counts = {"planner_calls": 0, "local_repairs": 0, "failures_not_injected": 0, "rounds": 0, "rounds_failed": 0}
-    t_rp, next_fail = 0.0, 0
+    t_rp = 0.0
     arrival: tuple[float, object] | None = None
 
-    def schedule() -> float | None:
-        if next_fail >= cfg.n_failures:
-            return None
-        return dynamics.failure_time_s(cfg, t_rp, max(0.0, st.makespan_estimate_s - t_rp), float(fail_u[next_fail, 0]))
+    def schedule() -> None:
+        sched.reschedule(t_rp, max(0.0, st.makespan_estimate_s - t_rp))
 
-    t_fail = schedule()
+    schedule()
     tick = cfg.tick_s
     k = 0
     while True:
         if arrival is None and not st.executing().any():
-            if t_fail is not None:
-                counts["failures_not_injected"] += cfg.n_failures - next_fail
+            sched.drop()
             break
         k += 1
         _tick(st, static, k * tick - st.time_s)
@@ -104,51 +110,78 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn) -> tuple[Miss
         if arrival is not None and math.isclose(now, arrival[0], abs_tol=1e-6):
             dynamics.set_routes(st, arrival[1].routes, now, arrival[1].finish_times_s)
             arrival, t_rp = None, now
-            t_fail = schedule()
+            schedule()
+        if arrival is not None:
             continue
-        if t_fail is None or now < t_fail - 1e-6:
+        strike = None
+        for _, s in sorted((t, s) for s, t in enumerate(sched.due_s) if t is not None and t <= now + 1e-6):
+            j = sched.done[s]
+            horizon = now - dynamics.knowledge_lag_s(cfg, int(sched.lost[s][j]))
+            needed = ~dynamics.believed_done(st, horizon)
+            unfinished = needed & st.task_released
+            strike = sched.models[s].strike(World(st, static, st.agent_capabilities, needed, unfinished, j, cfg),
+                                            sched.uniforms[s][j])
+            if strike is not None:
+                break  # else postponed: retry next tick
+        if strike is None:
             continue
-        horizon = now - dynamics.knowledge_lag_s(cfg, int(lost[next_fail]))
-        unfinished = ~dynamics.believed_done(st, horizon)
-        cand = np.flatnonzero(dynamics.victim_candidates(st, static, unfinished))
-        if cand.size == 0:
-            continue  # postponed: retry next tick
-        i = next_fail
-        victim = int(cand[min(int(fail_u[i, 1] * cand.size), cand.size - 1)])
-        route = dynamics.fail_robot(st, victim)
-        late = [j for j, a, t in st.completions if a == victim and t > horizon and unfinished[j]]
-        queue = list(dict.fromkeys(late + [int(j) for j in route if unfinished[j]]))
-        next_fail += 1
-        t_fail = None
-        rng = reply_rngs[i]
+        i = len(st.disturbances)
+        sched.mark_injected(s)
+        a, queue = strike.robot, []
+        if strike.fail:
+            route = dynamics.fail_robot(st, a)
+            late = [t for t, b, tt in st.completions if b == a and tt > horizon and unfinished[t]]
+            queue = list(dict.fromkeys(late + [int(t) for t in route if unfinished[t]]))
+        if strike.lost_capability >= 0:
+            dynamics.lose_capability(st, static, capable, a, strike.lost_capability)
+            route = st.route(a)
+            gone = route[scenario.task_required_capability[route] == strike.lost_capability]
+            dynamics.remove_tasks(st, static, a, gone)
+            queue += [int(t) for t in gone if unfinished[t]]
+        if strike.stop_s > 0:
+            dynamics.stop_robot(st, a, strike.stop_s)
+            queue += [int(t) for t in st.route(a) if unfinished[t] and t not in queue]
+        if strike.task >= 0:
+            st.task_released[strike.task] = unfinished[strike.task] = True
+            queue.append(strike.task)
+        st.disturbances.append((now, strike.kind, {"robot": a}))
+        rng = sched.reply_rngs[s][j]
         repaired = True
         while queue:
             live = np.flatnonzero(st.agent_alive)
             initiator = int(live[min(int(rng.random() * live.size), live.size - 1)])
             task = queue[0]
             seen = dynamics.draw_replies_seen(cfg, rng, st.agent_alive, initiator)
-            capable = static.capable[:, task] & st.agent_alive
-            r = Round(i, victim, task, initiator, len(queue), seen, capable, now)
+            can = capable[:, task] & st.agent_alive
+            r = Round(i, a, task, initiator, len(queue), seen, can, now, strike.kind, strike.lost_capability)
             views = dynamics.bid_views(st, static, task, cfg.insertion)
-            winner = dynamics.round_winner(np.asarray(bid_fn(r, views, st), float), seen & capable)
+            winner = dynamics.round_winner(np.asarray(bid_fn(r, views, st), float), seen & can)
             counts["rounds"] += 1
             if winner < 0:
                 counts["rounds_failed"] += 1
                 repaired = False
                 break
-            dynamics.insert_task(st, views, winner)
+            if not dynamics.holds(st, winner, task):  # the stopped robot keeps its own task
+                if a >= 0 and st.agent_alive[a]:
+                    dynamics.remove_tasks(st, static, a, [task])
+                dynamics.insert_task(st, views, winner)
             queue.pop(0)
         if repaired:
             counts["local_repairs"] += 1
             t_rp = now + cfg.settle_ticks * tick
-            t_fail = schedule()
+            schedule()
         else:
             counts["planner_calls"] += 1
             dynamics.drop_all_tasks(st)
-            ps = PlanningState(scenario, np.flatnonzero(unfinished), st.agent_position_m, np.zeros(scenario.n_agents),
-                               st.agent_alive)
+            t_arrival = now + tick * math.ceil(cfg.planner_latency_s / tick - 1e-9)
+            ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - t_arrival, nan=0.0), 0.0)
+            planning = scenario if (st.agent_capabilities == scenario.agent_capabilities).all() else Scenario(
+                **{**scenario.to_arrays(), "agent_capabilities": st.agent_capabilities.copy()})
+            ps = PlanningState(planning, np.flatnonzero(unfinished), st.agent_position_m, ready, st.agent_alive)
             new_plan = plan(ps, cfg.planner, seed=int(replan_rng.integers(2**63)))
-            arrival = (now + tick * math.ceil(cfg.planner_latency_s / tick - 1e-9), new_plan)
+            arrival = (t_arrival, new_plan)
+    counts["failures_not_injected"] = sched.not_injected.get("full", 0)
+    counts["disturbances_not_injected"] = sum(sched.not_injected.values())
     live = st.agent_finish_s[st.agent_alive]
     counts["makespan_s"] = float(live.max())
     return st, counts
