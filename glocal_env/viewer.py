@@ -69,9 +69,10 @@ def render_ansi(state: MissionState, scenario: Scenario, pending: Round | None =
     if np.isfinite(state.waiting_for_plan_until_s):
         lines.append(f"waiting for a new plan until {state.waiting_for_plan_until_s:.1f} s")
     if pending is not None:
-        whose = "new task" if pending.failed_robot < 0 else f"{pending.kind} of {agent_name(pending.failed_robot)}"
-        lines.append(f"negotiating task {pending.task} ({whose}; "
-                     f"initiator {agent_name(pending.initiator)}, {pending.tasks_left} left in this disturbance)")
+        what = {"full": "", "partial": "partial failure; ", "temporary": "stopped; "}.get(pending.kind, f"{pending.kind}; ")
+        whose = "(new task; " if pending.failed_robot < 0 else f"of {agent_name(pending.failed_robot)} ({what}"
+        lines.append(f"negotiating task {pending.task} {whose}initiator {agent_name(pending.initiator)}, "
+                     f"{pending.tasks_left} left in this {'failure' if pending.kind == 'full' else 'disturbance'})")
     lines.append(f"{'robot':<10}{'state':<18}{'x [m]':>11}{'y [m]':>11}{'left':>6}{'finish [s]':>12}  next tasks")
     for a, fsm in enumerate(_fsm(state, pending)):
         x, y = state.agent_position_m[a]
