@@ -29,6 +29,15 @@ over the planning state (current positions, ready offsets, failed robots exclude
 pending tasks only); each individual caches its per-route finish times and a mutation
 re-times only the routes it touched.
 
+Full ECTSP (precedence): every pending precedence group is one gene, its tasks visited
+consecutively in the group's order (:class:`planners.units.UnitProblem`: the state contracted
+into units, with exact route times), so every mutation moves a chain as a unit and every
+chromosome expands to a precedence-feasible plan; nothing is repaired. A warm start whose groups
+are not consecutive enters with each group closed up at its first task (and is returned instead
+if the result is not better). The fitness stays the
+paper's makespan also when the scenario's objective has a sum term (the reported ``objective_s``
+is the scenario's J of the plan found).
+
 Determinism: one seed is drawn from the given Generator (or int); the run is split in
 chunks of :data:`CHUNK_GENERATIONS` generations, each seeding numba's generator with
 its own word derived from that seed, so the same seed gives the same plan in any
@@ -45,6 +54,7 @@ import numpy as np
 
 from planners import _ga_kernels as K
 from planners.problem import Plan, PlanningState, make_plan
+from planners.units import UnitProblem
 
 POPULATION = 500
 GENERATIONS = 5000
@@ -174,15 +184,18 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
         raise TypeError(f"seed: expected an int or numpy.random.Generator, got {type(seed).__name__}")
     if state.n_pending == 0:
         return make_plan(state, [np.zeros(0, np.int64)] * state.scenario.n_agents, "ga", population=population)
-    if state.constrained:
-        raise ValueError("planner 'ga': precedence and sum objectives are not supported yet; use memetic, greedy "
-                         "or ortools")
     _warm_jit()
     t0 = time.perf_counter()
+    problem = UnitProblem(state) if state.precedence.n_groups else state  # chained tasks kept together, in order
     genes, done, evaluations, history = _search(
-        state, seed=seed, population=population, generations=generations, time_limit_s=time_limit_s,
+        problem, seed=seed, population=population, generations=generations, time_limit_s=time_limit_s,
         warm_start=warm_start, mutation_prob=mutation_prob, elite_fraction=elite_fraction,
         tournament_size=tournament_size)
     seconds = time.perf_counter() - t0
-    return make_plan(state, routes_from_chromosome(state, genes), "ga", seconds=seconds, generations=done,
+    routes = routes_from_chromosome(problem, genes)
+    if problem is not state:
+        routes = problem.expand(routes)
+        if warm_start is not None and state.makespan(warm_start) < state.makespan(routes):
+            routes = warm_start  # its groups were closed up to enter the GA; never return worse
+    return make_plan(state, routes, "ga", seconds=seconds, generations=done,
                      population=population, evaluations=evaluations, history=history)

@@ -129,3 +129,41 @@ def test_memetic_reaches_the_authors_optimum_of_instances_0_and_1(shared_benchma
     result = plan(state, "memetic", seed=seed)
     assert_plan_ok(state, result.routes, result.objective_s)
     assert abs(result.objective_s - authors) <= 1.0  # the authors' rounding: +-1
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(states, st.integers(0, 2**16))
+def test_unit_contraction_is_exact_and_every_unit_plan_is_feasible(state, seed):
+    from planners import _kernels
+    from planners.units import UnitProblem
+
+    units = UnitProblem(state)
+    arr = units.arrays
+    rng = np.random.default_rng(seed)
+    m, n_units = arr.capable.shape
+    routes: list[list[int]] = [[] for _ in range(m)]
+    for u in rng.permutation(n_units):  # any assignment of units to capable live robots, any order
+        routes[int(rng.choice(np.flatnonzero(arr.capable[:, u])))].append(int(u))
+    flat = np.array([u for r in routes for u in r], np.int64)
+    lengths = np.array([len(r) for r in routes], np.int64)
+    unit_finish = _kernels.plan_finish_times(flat, lengths, arr.dist_tt, arr.dist_from_start, arr.dist_to_end,
+                                             arr.empty_cost, arr.speed, arr.duration, arr.ready)
+    plan_routes = units.expand(routes)
+    assert_plan_ok(state, plan_routes, state.objective(plan_routes))
+    live = state.agent_alive
+    assert np.allclose(unit_finish[live], np.asarray(naive_finish_times(state, plan_routes))[live])
+    back = units.to_flat(plan_routes)
+    assert back[0].tolist() == flat.tolist() and back[1].tolist() == lengths.tolist()
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(states, st.integers(0, 2**16))
+def test_ga_and_ortools_plans_are_feasible(state, seed):
+    result = plan(state, PlannerConfig("ga", population=8, generations=20), seed=seed)
+    assert_plan_ok(state, result.routes, result.objective_s)
+    warm = plan(state, PlannerConfig("ga", population=4, generations=3), seed=seed, warm_start=result.routes)
+    assert warm.makespan_s <= result.makespan_s + 1e-9  # the GA's fitness: never worse than its warm start
+    pytest.importorskip("ortools")
+    if state.n_pending <= 8:
+        tools = plan(state, PlannerConfig("ortools", time_limit_s=0.3), seed=seed)
+        assert_plan_ok(state, tools.routes, tools.objective_s)
