@@ -160,7 +160,7 @@ def _cell(res: dict, key: str, best: float | None, timed: bool = False) -> str:
     return f"{r['objective']:.1f}{gap}" + (f", {r['seconds']:.1f} / {r['cpu_s']:.1f} s" if timed else "")
 
 
-def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: bool) -> list[dict]:
+def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: bool, with_long: bool) -> list[dict]:
     from glocal_env.scenario_io import read_ectsp
 
     out = []
@@ -168,7 +168,8 @@ def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: b
     for k in instances:
         state = PlanningState.initial(read_ectsp(SHARED / "ectsp" / f"instance_{k}", full=True))
         res = {"greedy": _run(state, "greedy", seed), "memetic": _run(state, "memetic", seed)}
-        res["memetic_long"] = _run(state, "memetic", seed, time_limit_s=seconds)
+        if with_long:
+            res["memetic_long"] = _run(state, "memetic", seed, time_limit_s=seconds)
         if with_ga:
             res["ga"] = _run(state, "ga", seed)
         res["ortools_same"] = _run(state, "ortools", seed, time_limit_s=max(res["memetic"]["seconds"], 0.1))
@@ -205,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--full-instances", nargs="+", type=int, default=list(range(10)))
     ap.add_argument("--full-seconds", type=float, default=60.0, help="memetic-long / ortools-long wall time [s]")
     ap.add_argument("--no-full-ga", action="store_true", help="skip the paper's GA in ectsp-full")
+    ap.add_argument("--no-memetic-long", action="store_true", help="skip memetic-long in ectsp-full")
     ap.add_argument("--out", type=Path, help="write all results as JSON here")
     args = ap.parse_args(argv)
     if {"tsplib", "ectsp", "ectsp-full"} & set(args.sections) and not SHARED.is_dir():
@@ -221,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         results["ectsp"] = bench_ectsp(args.ectsp, args.ectsp_seconds, args.ortools_long_s, args.seeds[0])
     if "ectsp-full" in args.sections:
         results["ectsp-full"] = bench_ectsp_full(args.full_instances, args.full_seconds, args.seeds[0],
-                                                 not args.no_full_ga)
+                                                 not args.no_full_ga, not args.no_memetic_long)
     if args.out:
         args.out.write_text(json.dumps(results, indent=2))
     return 0

@@ -374,45 +374,51 @@ def local_search(routes, lens, finish, pb, pc, alive, w_max, w_sum, buf_a, buf_b
                         break
         if improved:
             continue
-        # swaps of two single tasks between routes, from the longest route
-        a = -1
+        # swaps of two single tasks between routes: from the longest route (min-max), from every route when J
+        # has a sum term (a shorter route's savings count then)
+        longest = -1
         for r in range(m):
-            if alive[r] and (a < 0 or finish[r] > finish[a]):
-                a = r
-        for i in range(lens[a]):
+            if alive[r] and (longest < 0 or finish[r] > finish[longest]):
+                longest = r
+        for a in range(m):
             if improved:
                 break
-            t = routes[a, i]
-            if pc[0][t] >= 0:
+            if not alive[a] or (w_sum == 0.0 and a != longest):
                 continue
-            na = remove_unit(routes[a], lens[a], t, pc, buf_a)
-            for b in range(m):
+            for i in range(lens[a]):
                 if improved:
                     break
-                if b == a or not alive[b] or not pb[7][b, t]:
+                t = routes[a, i]
+                if pc[0][t] >= 0:
                     continue
-                for k in range(lens[b]):
-                    u = routes[b, k]
-                    if pc[0][u] >= 0 or not pb[7][a, u]:
-                        continue
-                    nb = remove_unit(routes[b], lens[b], u, pc, buf_b)
-                    pos_a, fa = _kernels.best_insertion(a, buf_a, na, u, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5],
-                                                        pb[6])
-                    pos_b, fb = _kernels.best_insertion(b, buf_b, nb, t, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5],
-                                                        pb[6])
-                    j = objective_with(finish, alive, w_max, w_sum, a, fa, b, fb)
-                    if j < current - EPS * (1.0 + current):
-                        routes[a, :na] = buf_a[:na]
-                        lens[a] = _kernels.insert_at(routes[a], na, u, pos_a)
-                        finish[a] = fa
-                        routes[b, :nb] = buf_b[:nb]
-                        lens[b] = _kernels.insert_at(routes[b], nb, t, pos_b)
-                        finish[b] = fb
-                        _intra(a, routes, lens, finish, pb, pc, buf_a, where)
-                        _intra(b, routes, lens, finish, pb, pc, buf_a, where)
-                        current = _kernels.objective(finish, alive, w_max, w_sum)
-                        improved = True
+                na = remove_unit(routes[a], lens[a], t, pc, buf_a)
+                for b in range(m):
+                    if improved:
                         break
+                    if b == a or not alive[b] or not pb[7][b, t]:
+                        continue
+                    for k in range(lens[b]):
+                        u = routes[b, k]
+                        if pc[0][u] >= 0 or not pb[7][a, u]:
+                            continue
+                        nb = remove_unit(routes[b], lens[b], u, pc, buf_b)
+                        pos_a, fa = _kernels.best_insertion(a, buf_a, na, u, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5],
+                                                            pb[6])
+                        pos_b, fb = _kernels.best_insertion(b, buf_b, nb, t, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5],
+                                                            pb[6])
+                        j = objective_with(finish, alive, w_max, w_sum, a, fa, b, fb)
+                        if j < current - EPS * (1.0 + current):
+                            routes[a, :na] = buf_a[:na]
+                            lens[a] = _kernels.insert_at(routes[a], na, u, pos_a)
+                            finish[a] = fa
+                            routes[b, :nb] = buf_b[:nb]
+                            lens[b] = _kernels.insert_at(routes[b], nb, t, pos_b)
+                            finish[b] = fb
+                            _intra(a, routes, lens, finish, pb, pc, buf_a, where)
+                            _intra(b, routes, lens, finish, pb, pc, buf_a, where)
+                            current = _kernels.objective(finish, alive, w_max, w_sum)
+                            improved = True
+                            break
     return current
 
 
