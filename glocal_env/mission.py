@@ -297,7 +297,8 @@ class Mission:
             failure_index=f["index"], failed_robot=f["robot"], task=unit[0], initiator=initiator,
             tasks_left=sum(len(u) for u in self._queue),
             replies_seen=dynamics.draw_replies_seen(self.config, rng, st.agent_alive, initiator),
-            capable=self.capable[:, list(unit)].all(axis=1) & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
+            capable=(self.capable[:, unit[0]] if len(unit) == 1 else self.capable[:, list(unit)].all(axis=1))
+            & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
             lost_capability=f["lost_capability"], stop_until_s=f["stop_until_s"], unit=unit)
         self._views = None
         self._estimates = None
