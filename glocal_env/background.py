@@ -47,7 +47,9 @@ planner_calls == failures`` in both modes; ``plans_requested`` (one per failure)
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +57,36 @@ import numpy as np
 from glocal_env import dynamics
 from glocal_env.state import MissionState
 from planners import Plan, PlannerConfig, PlanningState, plan
+
+_CACHE_SIZE = 64
+_CACHE: OrderedDict[tuple, Plan] = OrderedDict()
+
+
+def cached_plan(ps: PlanningState, planner: PlannerConfig, seed: int, warm_start: tuple[np.ndarray, ...]) -> Plan:
+    """``plan(ps, planner, seed=seed, warm_start=warm_start)``, cached in-process by the whole input.
+
+    Planners without a time limit are deterministic functions of (state, config, seed, warm
+    start), so missions that reach the same background re-planning problem (the first
+    failure of one repetition under every failure count, say) share the call. The key
+    hashes the planner's whole input (scenario, the state's arrays, task ids, warm start).
+    """
+    if planner.time_limit_s is not None:
+        return plan(ps, planner, seed=seed, warm_start=warm_start)
+    from glocal_env.mission import scenario_digest  # mission imports this module
+
+    h = hashlib.sha1(scenario_digest(ps.scenario).encode() + ps.task_ids.tobytes())
+    for array in (*ps.arrays, *warm_start, np.array([len(r) for r in warm_start])):
+        h.update(np.ascontiguousarray(array).tobytes())
+    key = (h.hexdigest(), planner, int(seed))
+    hit = _CACHE.get(key)
+    if hit is not None:
+        _CACHE.move_to_end(key)
+        return hit
+    value = plan(ps, planner, seed=seed, warm_start=warm_start)
+    _CACHE[key] = value
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return value
 
 
 @dataclass(frozen=True)
@@ -151,7 +183,7 @@ def arrive(state: MissionState, static: dynamics.Static, flight: PlanInFlight, p
     ps, routes = planning_state(state, static)
     adopted, plan_s = False, current_s
     if ps.n_pending:
-        new = plan(ps, planner, seed=flight.seed, warm_start=routes)
+        new = cached_plan(ps, planner, flight.seed, routes)
         plan_s = adopted_estimate_s(state, new, now)
         if shorter(plan_s, current_s) and not splits_executing_pair(state, static, new.routes):
             set_routes_keeping_service(state, new.routes, now, new.finish_times_s)
