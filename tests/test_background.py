@@ -114,6 +114,7 @@ def test_a_worse_plan_is_never_adopted_a_better_one_is(monkeypatch):
     monkeypatch.setattr(background, "plan", one_robot_does_all)
     for mode in ("bad", "good"):
         seen["mode"] = mode
+        monkeypatch.setattr(background, "_CACHE", type(background._CACHE)())  # no plan from the other mode
         m = run(cfg, 2, minmax)
         (_, d), = events(m, "background_plan")
         if mode == "bad":
