@@ -61,6 +61,9 @@ def test_arms_must_be_paired(tmp_path):
     b = _write(tmp_path / "b", other)
     with pytest.raises(ValueError, match="seeds"):
         strategies.load_arms([("blocking", a), ("background", b)])
+    short = _write(tmp_path / "c", [r for r in _rows({"adaptive": 0.0}) if r["rep"] < 5])
+    rows = strategies.load_arms([("blocking", a), ("background", short)])
+    assert {r["rep"] for r in rows} == set(range(5)), "only the repetitions both arms hold"
     with pytest.raises(FileNotFoundError, match="results.csv"):
         strategies.load_arms([("blocking", tmp_path / "nowhere")])
 

@@ -46,12 +46,13 @@ Row = dict[str, Any]
 
 
 def load_arms(arms: Sequence[tuple[str, Path]]) -> list[Row]:
-    """Rows of every arm's ``results.csv``, approaches renamed ``approach@arm`` except in the first arm."""
+    """Rows of every arm's ``results.csv``, approaches renamed ``approach@arm`` except in the first arm; only the
+    (cell, repetition) pairs every arm holds."""
     from train.experiment import RESULTS_FILE, read_results
 
     if not arms:
         raise ValueError("arms: give at least one NAME=DIR")
-    rows, seeds = [], {}
+    rows, seeds, keys = [], {}, {}
     for i, (name, directory) in enumerate(arms):
         path = Path(directory) / RESULTS_FILE
         if not path.is_file():
@@ -62,7 +63,9 @@ def load_arms(arms: Sequence[tuple[str, Path]]) -> list[Row]:
                 raise ValueError(f"--arm {name}: {path} has other mission seeds than the first arm (cell {key}); "
                                  "arms must share the base seed to be paired")
             rows.append({**row, "approach": row["approach"] if i == 0 else f"{row['approach']}@{name}"})
-    return rows
+            keys.setdefault(key, set()).add(i)
+    # a paired design: only (cell, repetition) pairs that every arm holds (e.g. an arm interrupted earlier)
+    return [r for r in rows if len(keys[(*(r[k] for k in CELL), r["rep"])]) == len(arms)]
 
 
 def _paired(by_rep: Mapping[str, Mapping[int, float]], a: str, b: str) -> tuple[np.ndarray, np.ndarray]:
