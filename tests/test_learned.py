@@ -242,3 +242,18 @@ def test_load_shaping_telescopes_to_a_seed_constant():
         shaped, phi0 = returns(2.0, seed)
         assert phi0 < 0
         assert shaped - plain == pytest.approx(-phi0, rel=1e-9, abs=1e-12)
+
+
+def test_train_command_with_background_replanning_and_the_adaptive_teacher(tmp_path):
+    import json
+
+    from glocal_env.cli import main
+
+    out = tmp_path / "bg"
+    assert main(["train", "--out", str(out), "--steps", "512", "--tasks", "10", "--failures", "1", "--agents", "4",
+                 "--planners", "greedy", "--envs", "2", "--n-steps", "64", "--batch-size", "128", "--epochs", "1",
+                 "--pretrain-steps", "128", "--teacher", "adaptive", "--eval-every", "512", "--eval-missions", "1",
+                 "--replan", "background", "--no-progress"]) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["env_kwargs"]["replan"] == "background" and config["teacher"] == "adaptive"
+    assert (out / "final.zip").is_file()

@@ -35,6 +35,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--failures", nargs="+", type=int, default=d.failures, metavar="F",
                    help=f"failure counts drawn per episode (default {' '.join(map(str, d.failures))})")
     p.add_argument("--agents", type=int, default=d.agents, help=f"robots (default {d.agents})")
+    p.add_argument("--replan", choices=("blocking", "background"), default=None,
+                   help="re-planning of the training missions: blocking (the paper's, default) or background "
+                        "(repair at once, plan meanwhile, adopt if shorter)")
     p.add_argument("--disturbance", nargs="+", default=None, metavar="SPEC",
                    help="further disturbances in every training mission, KIND[:COUNT][:KEY=VALUE,...] "
                         "(partial:1 temporary:1 new_tasks:2; glocal_env.disturbances)")
@@ -103,7 +106,8 @@ def run_train(args: argparse.Namespace) -> int:
                          threads=args.threads, bid_mode=args.bid_mode, log_std_init=args.log_std_init,
                          pretrain_steps=args.pretrain_steps, teacher=args.teacher, eval_every=args.eval_every,
                          eval_missions=args.eval_missions,
-                         env_kwargs=(("disturbances", tuple(args.disturbance)),) if args.disturbance else ())
+                         env_kwargs=((("disturbances", tuple(args.disturbance)),) if args.disturbance else ())
+                         + ((("replan", args.replan),) if args.replan else ()))
     if args.resume is not None and not args.resume.is_file():
         raise FileNotFoundError(f"--resume: {args.resume} does not exist")
     train(config, args.out, resume=args.resume, progress=not args.no_progress)
