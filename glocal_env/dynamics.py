@@ -136,12 +136,15 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
     pos_t, dur, speed = static.task_xy, static.task_duration, static.speed
     done: list[tuple[float, int, int]] = []
     stops = state.agent_stopped_until_s
-    resumed = {a: float(stops[a]) for a in np.flatnonzero(stops <= t_end_s).tolist()}  # NaN compares False
-    stops[list(resumed)] = math.nan
+    resumed: dict[int, float] = {}
+    if state.stops_active:
+        resumed = {a: float(stops[a]) for a in np.flatnonzero(stops <= t_end_s).tolist()}  # NaN compares False
+        stops[list(resumed)] = math.nan
+        state.stops_active = not np.isnan(stops).all()
     for a in np.flatnonzero(state.agent_alive & (state.route_len > 0)).tolist():
-        if stops[a] > t_end_s:
+        if state.stops_active and stops[a] > t_end_s:
             continue  # stopped beyond t_end: stays where it is
-        t = max(state.time_s, resumed.get(a, state.time_s))
+        t = max(state.time_s, resumed.get(a, state.time_s)) if resumed else state.time_s
         x, y = state.agent_position_m[a].tolist()
         in_service = bool(state.agent_in_service[a])
         left = float(state.agent_service_left_s[a])
@@ -198,7 +201,7 @@ def next_completion_s(state: MissionState, static: Static) -> float:
     stops = state.agent_stopped_until_s
     for a in np.flatnonzero(state.agent_alive & (state.route_len > 0)).tolist():
         j = int(state.route_table[a, 0])
-        t0 = state.time_s if not stops[a] > state.time_s else float(stops[a])
+        t0 = float(stops[a]) if state.stops_active and stops[a] > state.time_s else state.time_s
         if state.agent_in_service[a]:
             t = t0 + float(state.agent_service_left_s[a])
         else:
@@ -216,6 +219,8 @@ def next_resume_s(state: MissionState) -> float:
 
 def stop_left_s(state: MissionState) -> np.ndarray:
     """(m,) remaining temporary stop of each robot [s] (0 when not stopped)."""
+    if not state.stops_active:
+        return np.zeros(state.agent_stopped_until_s.shape[0])
     left = state.agent_stopped_until_s - state.time_s
     return np.where(left > 0, left, 0.0)
 
@@ -571,6 +576,7 @@ def remove_tasks(state: MissionState, static: Static, robot: int, tasks: object)
 def stop_robot(state: MissionState, robot: int, stop_s: float) -> None:
     """Robot ``robot`` stops where it is for ``stop_s`` seconds; its route and its task in execution wait."""
     state.agent_stopped_until_s[robot] = state.time_s + stop_s
+    state.stops_active = True
     if state.route_len[robot] > 0:
         state.agent_finish_s[robot] += stop_s
 

@@ -78,6 +78,7 @@ class MissionState:
     completions: list[tuple[int, int, float]] = field(default_factory=list)
     failures: list[tuple[int, float]] = field(default_factory=list)
     disturbances: list[tuple[float, str, dict[str, Any]]] = field(default_factory=list)
+    stops_active: bool = False  # some robot may be in a temporary stop (fast path for missions without)
     orphaned: tuple[int, ...] = ()
     waiting_for_plan_until_s: float = float("nan")
     pool: tuple[int, ...] = ()
@@ -115,6 +116,8 @@ class MissionState:
 
     def stopped(self) -> np.ndarray:
         """(m,) bool: robots in a temporary stop now."""
+        if not self.stops_active:
+            return np.zeros(self.agent_stopped_until_s.shape[0], bool)
         return self.agent_stopped_until_s > self.time_s
 
     def fsm(self, interacting: bool) -> tuple[str, ...]:

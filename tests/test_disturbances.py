@@ -371,3 +371,20 @@ def test_event_driven_equals_tick_reference(policy, disturbances):
         for key in ("planner_calls", "local_repairs", "failures_not_injected", "disturbances_not_injected", "rounds",
                     "rounds_failed"):
             assert getattr(res, key) == counts[key], key
+
+
+@pytest.mark.parametrize("name", ["glocal", "planner-only", "minmax-auction", "adaptive", "learned"])
+def test_every_policy_works_with_every_kind(name):
+    import glocal_env
+    from policies import make_policy, run_episode
+
+    if name == "learned":
+        pytest.importorskip("stable_baselines3")
+    policy = make_policy(name)
+    for dist in (["partial:2"], ["temporary:2"], ["new_tasks:2"], ["partial:1", "temporary:1", "new_tasks:1"]):
+        env = glocal_env.parallel_env(n_tasks=30, n_agents=6, n_failures=1, planner="greedy", disturbances=dist)
+        r = run_episode(env, policy, seed=3)
+        check_invariants(env.mission)
+        assert r.tasks_completed == 30 + r.new_tasks_injected and r.disturbances_injected >= 2
+        if name == "planner-only":
+            assert r.planner_calls == r.disturbances_injected
