@@ -388,3 +388,25 @@ def test_every_policy_works_with_every_kind(name):
         assert r.tasks_completed == 30 + r.new_tasks_injected and r.disturbances_injected >= 2
         if name == "planner-only":
             assert r.planner_calls == r.disturbances_injected
+
+
+def test_command_lines_reach_the_missions(capsys, tmp_path):
+    from glocal_env.cli import main
+    from train.rl import MissionMixture, TrainConfig
+
+    args = ["simulate", "--tasks", "20", "--agents", "5", "--failures", "1", "--planner", "greedy", "--seed", "2",
+            "--json", "--approach", "planner-only", "--disturbance", "partial:1", "temporary:1", "new_tasks:2"]
+    assert main(args) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert (got["temporary_stops_injected"], got["new_tasks_injected"], got["tasks_completed"]) == (1, 2, 22)
+    assert got["planner_calls"] == got["disturbances_injected"] == (
+        got["failures_injected"] + got["partial_failures_injected"] + 1 + 2)  # planner-only: a re-plan each
+    assert main([*args[:-3], "bogus:1"]) == 2
+    assert "disturbances[0].kind: unknown disturbance 'bogus'" in capsys.readouterr().err
+    out = tmp_path / "exp"
+    assert main(["experiment", "--preset", "smoke", "--executor", "serial", "--no-progress", "--failures", "1",
+                 "--reps", "1", "--disturbances", "temporary", "--out", str(out)]) == 0
+    assert "disturbances: temporary" in (out / "report.txt").read_text()
+    mixture = MissionMixture(TrainConfig(tasks=(20,), failures=(1,), agents=5, planners=("greedy",),
+                                         env_kwargs=(("disturbances", ("new_tasks:2",)),)))
+    assert mixture.env.config.max_tasks == 22 and mixture.env.config.count("full") == 1
