@@ -179,6 +179,8 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
         state.agent_in_service[a] = in_service
         state.agent_service_left_s[a] = left
     done.sort()
+    if done:
+        state.last_completion_s = max(state.last_completion_s, done[-1][0])
     events = []
     for t_done, a, j in done:
         state.completions.append((j, a, t_done))

@@ -31,6 +31,10 @@ Disturbances: ``disturbances=[...]`` (:mod:`glocal_env.disturbances`, e.g.
 (for its own tasks too: winning one keeps it). With ``new_tasks`` the task dimension of
 the spaces is ``MissionConfig.max_tasks`` (``n_tasks`` + new tasks), fixed per env.
 
+``reset(options={"negotiate": False})`` plays the planner-only protocol: no rounds, every
+failure calls the planner (:class:`~glocal_env.mission.Mission`; the episode then ends on its
+first step). :func:`policies.run_episode` passes it for policies that do not negotiate.
+
 Config: every :class:`~glocal_env.config.MissionConfig` field as a keyword
 (``planner_latency`` is accepted for ``planner_latency_s``), or ``config=MissionConfig``,
 plus ``render_mode`` (``"ansi"``, ``"rgb_array"``, ``"human"``) and ``obs_mode``.
@@ -126,7 +130,8 @@ class GlocalParallelEnv(ParallelEnv):
             mission_seed = seed
         else:
             mission_seed = int(self._seed_rng.integers(2**31))
-        self.mission = Mission(self.config, mission_seed)
+        negotiate = True if options is None else options.get("negotiate", True)  # other keys are ignored
+        self.mission = Mission(self.config, mission_seed, negotiate=negotiate)
         self._estimate_s = 0.0
         self.agents = list(self.possible_agents)  # a robot failing before the first round terminates at step 1
         infos = self._infos(self.agents, None)

@@ -31,10 +31,21 @@ route. If every task finds a taker the failure is repaired locally and t_rp = t_
 settle_ticks. The first round without a taker cancels the rest: every robot drops its
 tasks (progress of a task in execution is lost) and idles where it stands while the
 planner runs for ``planner_latency_s``; its plan covers every task the team believes
-unfinished from the robots' positions, and t_rp = its arrival time. A planner-only
-team is a team whose robots always decline. With ``replan="background"`` the team
-never stops: rounds without a taker pool their task and every failure requests a plan
-that is adopted on arrival only if shorter (:mod:`glocal_env.background`).
+unfinished from the robots' positions, and t_rp = its arrival time. With
+``replan="background"`` the team never stops: rounds without a taker pool their task and
+every failure requests a plan that is adopted on arrival only if shorter
+(:mod:`glocal_env.background`).
+
+Two protocols (``Mission(..., negotiate=...)``). A negotiating team (default; GLocal and
+every bidding policy) holds the rounds above. If the failed robot's list is empty (all
+its tasks are believed done: its route held only tasks completed by others whose news
+has arrived) there is nothing to re-allocate: the failure counts as a local repair with
+no round and no planner call, as the paper's "a negotiation round begins for every task
+v in V_x" implies. A planner-only team (``negotiate=False``, Sect. VI-B a) holds no
+rounds: every injected failure, empty list or not, calls the planner at once. (Always
+declining reproduces it except on empty lists.) Robots keep, in their routes, tasks the
+team already believes done: a route changes only by a plan or a won round, so such a
+task is executed again (``repeated_tasks``); plans and negotiations use the team's belief.
 
 Seeding: one ``SeedSequence(seed)`` spawns independent streams for the scenario, the
 planner, the failures (pre-drawn uniforms per failure), the replies (one stream per
@@ -108,16 +119,21 @@ class Mission:
 
     Args:
         config: the :class:`MissionConfig` (default one if None).
-        seed: non-negative int; the whole mission is a function of (config, seed).
+        seed: non-negative int; the whole mission is a function of (config, seed, negotiate).
+        negotiate: ``False`` for the planner-only protocol: every failure calls the planner
+            without a round (module docstring).
     """
 
-    def __init__(self, config: MissionConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, config: MissionConfig | None = None, seed: int = 0, *, negotiate: bool = True) -> None:
         if config is None:
             config = MissionConfig()
         if not isinstance(config, MissionConfig):
             raise TypeError(f"config: expected a MissionConfig, got {type(config).__name__}")
         self.config = config
         self.seed = _check_seed(seed)
+        if not isinstance(negotiate, (bool, np.bool_)):
+            raise TypeError(f"negotiate: expected a bool, got {type(negotiate).__name__}")
+        self.negotiate = bool(negotiate)
         root = np.random.SeedSequence(self.seed)
         s_scen, s_plan, s_fail, s_reply, s_comm = root.spawn(5)
         cfg = config
@@ -195,7 +211,7 @@ class Mission:
             return
 
     def _inject(self, t_f: float, s: int) -> bool:
-        """Try the next disturbance of spec ``s`` at ``t_f``; True if injected (a round is pending), else postponed."""
+        """Try the next disturbance of spec ``s`` at ``t_f``; True if a round is pending (else postponed, or sent to the planner)."""
         st, cfg, sched = self.state, self.config, self._schedule
         if not st.executing().any() and self._flight is None:  # the robots finished on the way to t_f
             sched.drop()
@@ -232,6 +248,9 @@ class Mission:
                          "reply_rng": sched.reply_rngs[s][k], "kind": strike.kind,
                          "lost_capability": strike.lost_capability,
                          "stop_until_s": t_f + strike.stop_s if strike.stop_s > 0 else math.nan}
+        if not self.negotiate:  # planner-only: no rounds, the planner at once
+            self._request_plan()
+            return False
         self._queue = dynamics.orphan_units(self.static, tasks, unfinished)
         st.orphaned = tuple(tasks)
         self._next_round()

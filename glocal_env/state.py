@@ -47,6 +47,8 @@ class MissionState:
         task_released: (n,) bool, task known to the team (False for new tasks not yet arrived;
             default all True).
         completions: every execution, repeats included, as (task, robot, time_s).
+        last_completion_s: time of the latest execution by any robot, failed ones included [s]
+            (0 before the first).
         failures: (robot, time_s) per injected full failure.
         disturbances: (time_s, kind, details) per injected disturbance of any kind (details:
             robot, lost_capability, stop_s, task; -1 / 0 where not applicable).
@@ -76,6 +78,7 @@ class MissionState:
     agent_stopped_until_s: np.ndarray | None = None
     task_released: np.ndarray | None = None
     completions: list[tuple[int, int, float]] = field(default_factory=list)
+    last_completion_s: float = 0.0
     failures: list[tuple[int, float]] = field(default_factory=list)
     disturbances: list[tuple[float, str, dict[str, Any]]] = field(default_factory=list)
     stops_active: bool = False  # some robot may be in a temporary stop (fast path for missions without)
@@ -106,9 +109,11 @@ class MissionState:
 
     @property
     def makespan_estimate_s(self) -> float:
-        """Planned end of the mission: latest planned finish over live robots [s]."""
+        """Planned end of the mission [s]: the latest planned finish over live robots, and never
+        before the latest completion of any robot (one that completed a task and failed later
+        counts: the paper's makespan ends with "the end time of the last task over all agents")."""
         live = self.agent_finish_s[self.agent_alive]
-        return float(live.max()) if live.size else self.time_s
+        return max(float(live.max()) if live.size else self.time_s, self.last_completion_s)
 
     def executing(self) -> np.ndarray:
         """(m,) bool: live robots moving to or doing a task."""
@@ -194,7 +199,8 @@ class MissionResult:
     """Summary of a finished mission.
 
     Attributes:
-        makespan_s: time the last live robot finished [s].
+        makespan_s: end of the mission [s]: the last live robot's finish (route end included)
+            or the last task completion by any robot, whichever is later.
         initial_makespan_s: the initial plan's makespan [s].
         planner_calls: disturbances the team left (some of) to the planner: blocking mode, re-plans
             requested; background mode, disturbances with a task pooled (:mod:`glocal_env.background`).

@@ -39,7 +39,14 @@ class Policy(ABC):
 
     Subclasses implement :meth:`act`; :meth:`reset` is called at the start of every
     episode (stateless policies need not override it).
+
+    Attributes:
+        negotiates: ``False`` for a team that never negotiates and calls the planner on every
+            failure (planner-only): :func:`~policies.run_episode` then resets the env with
+            ``options={"negotiate": False}`` and :meth:`act` is never asked for a bid.
     """
+
+    negotiates: bool = True
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode; ``seed`` seeds any random draws of the policy."""

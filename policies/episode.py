@@ -16,6 +16,8 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, *,
     Returns the mission's :class:`~glocal_env.state.MissionResult` (the record ``glocal simulate
     --json`` prints and ``results.csv`` stores); ``rounds`` counts the negotiation rounds, and
     the env took ``max(rounds, 1)`` steps (a mission without failures ends on its first step).
+    A policy with ``negotiates = False`` (planner-only) is played with the env's planner-only
+    protocol (``reset(options={"negotiate": False})``).
 
     Args:
         on_step: called with ``env`` after the reset and after every step (e.g. to grab a frame).
@@ -23,7 +25,7 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, *,
     """
     if not hasattr(env, "possible_agents") or not hasattr(env, "step"):
         raise TypeError(f"env: expected a glocal_env.parallel_env, got {type(env).__name__}")
-    observations, _ = env.reset(seed=seed)
+    observations, _ = env.reset(seed=seed, options=None if getattr(policy, "negotiates", True) else {"negotiate": False})
     policy.reset(seed=seed)
     steps = 0
     if on_step is not None:

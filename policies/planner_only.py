@@ -8,7 +8,14 @@ from policies.base import DECLINE, BidPolicy
 
 
 class PlannerOnlyPolicy(BidPolicy):
-    """Always bids -1, so every negotiation fails and the planner re-plans (Section VI-B a)."""
+    """The paper's planner-only team (Section VI-B a): every failure calls the planner.
+
+    It does not negotiate (:attr:`negotiates` is False, so :func:`~policies.run_episode`
+    plays the env's planner-only protocol, which also re-plans a failure whose task list
+    is empty); asked for bids anyway it declines everything.
+    """
+
+    negotiates = False
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
         return np.full(obs.shape[0], DECLINE)

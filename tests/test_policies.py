@@ -181,7 +181,8 @@ def test_run_episode_plays_a_whole_mission(name):
     assert result.local_repairs + result.planner_calls == result.failures_injected
     assert result.makespan_s >= max(t for _, t in mission.state.failures)
     if name == "planner-only":
-        assert result.local_repairs == 0 and result.rounds == result.rounds_failed == result.failures_injected
+        # the planner-only protocol holds no rounds: every failure goes to the planner
+        assert result.local_repairs == 0 and result.rounds == 0 and result.planner_calls == result.failures_injected
 
 
 def test_same_seed_same_result_and_frames_seen():

@@ -75,8 +75,11 @@ def _tick(state: MissionState, static: dynamics.Static, dt: float) -> None:
     state.time_s = t0 + dt
 
 
-def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn) -> tuple[MissionState, dict[str, int | float]]:
-    """Run the mission tick by tick; returns the final state and the counters of ``MissionResult``."""
+def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
+                  negotiate: bool = True) -> tuple[MissionState, dict[str, int | float]]:
+    """Run the mission tick by tick; returns the final state and the counters of ``MissionResult``.
+
+    ``negotiate=False``: every failure goes straight to the planner (the planner-only protocol)."""
     cfg = config
     root = np.random.SeedSequence(seed)
     s_scen, s_plan, s_fail, s_reply, s_comm = root.spawn(5)
@@ -94,8 +97,13 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn) -> tuple[Miss
     t_rp = 0.0
     arrival: tuple[float, object] | None = None
 
+    def planned_end() -> float:
+        """Latest planned finish of a live robot or latest completion of any robot (the makespan's end)."""
+        live = st.agent_finish_s[st.agent_alive]
+        return max([float(live.max()) if live.size else st.time_s] + [t for *_, t in st.completions])
+
     def schedule() -> None:
-        sched.reschedule(t_rp, max(0.0, st.makespan_estimate_s - t_rp))
+        sched.reschedule(t_rp, max(0.0, planned_end() - t_rp))
 
     schedule()
     tick = cfg.tick_s
@@ -146,8 +154,8 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn) -> tuple[Miss
             queue.append(strike.task)
         st.disturbances.append((now, strike.kind, {"robot": a}))
         rng = sched.reply_rngs[s][j]
-        repaired = True
-        while queue:
+        repaired = negotiate
+        while queue and negotiate:
             live = np.flatnonzero(st.agent_alive)
             initiator = int(live[min(int(rng.random() * live.size), live.size - 1)])
             task = queue[0]
@@ -182,6 +190,5 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn) -> tuple[Miss
             arrival = (t_arrival, new_plan)
     counts["failures_not_injected"] = sched.not_injected.get("full", 0)
     counts["disturbances_not_injected"] = sum(sched.not_injected.values())
-    live = st.agent_finish_s[st.agent_alive]
-    counts["makespan_s"] = float(live.max())
+    counts["makespan_s"] = planned_end()
     return st, counts
