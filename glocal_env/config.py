@@ -104,8 +104,13 @@ class MissionConfig:
             ``n_tasks``; :func:`~glocal_env.scenario.generate_scenario`), the full ECTSP's
             constraint; 0 (default) for the paper's relaxed problem. Taken from ``scenario``
             when one is given.
-        planner: planner (name or :class:`PlannerConfig`) for the initial plan and every
-            re-plan; default the paper's GA (population 500, 5000 generations).
+        planner: planner (name, ``NAME:POPxGEN`` or :class:`PlannerConfig`) of every re-plan,
+            and of the initial plan unless ``initial_planner`` is set; default the paper's GA
+            (population 500, 5000 generations).
+        initial_planner: planner of the initial plan; ``None`` (default) = ``planner``. Sect. V:
+            "the initial plan making is not bounded by time, the re-planning is", so a study
+            can give the initial plan a large budget and re-plans a bounded one
+            (:attr:`initial_plan_planner` is the value used).
         planner_latency_s: simulated time a re-plan takes [s] (module docstring); rounded
             up to whole ticks.
         insertion: where a robot puts a task it wins: ``"cheapest"`` (cheapest insertion
@@ -137,6 +142,7 @@ class MissionConfig:
     scenario: Scenario | None = None
     precedence_pairs: int | float = 0
     planner: PlannerConfig | str = PlannerConfig("ga")
+    initial_planner: PlannerConfig | str | None = None
     planner_latency_s: float = 10.0
     insertion: str = "cheapest"
     reply_model: str = "delayed"
@@ -182,6 +188,11 @@ class MissionConfig:
         if full >= self.n_agents:
             raise ValueError(f"disturbances: {full} full failures (with n_failures) must be < n_agents ({self.n_agents})")
         put("planner", as_config(self.planner))
+        if self.initial_planner is not None:
+            try:
+                put("initial_planner", as_config(self.initial_planner))
+            except (TypeError, ValueError) as exc:
+                raise type(exc)(f"initial_planner: {exc}") from None
         _check_float("planner_latency_s", self.planner_latency_s, 0.0)
         if self.insertion not in INSERTIONS:
             raise ValueError(f"insertion: expected one of {INSERTIONS}, got {self.insertion!r}")
@@ -237,6 +248,11 @@ class MissionConfig:
     def max_tasks(self) -> int:
         """Tasks a mission can hold: ``n_tasks`` plus every ``new_tasks`` disturbance (the env's table size)."""
         return self.n_tasks + self.count("new_tasks")
+
+    @property
+    def initial_plan_planner(self) -> PlannerConfig:
+        """The planner of the initial plan: ``initial_planner``, else ``planner``."""
+        return self.planner if self.initial_planner is None else self.initial_planner
 
     @property
     def holders_per_capability(self) -> int:

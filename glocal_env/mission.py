@@ -51,8 +51,9 @@ Seeding: one ``SeedSequence(seed)`` spawns independent streams for the scenario,
 planner, the failures (pre-drawn uniforms per failure), the replies (one stream per
 failure) and the broadcast losses, so that, e.g., changing the planner leaves the
 failure draws unchanged; a sixth child holds one stream per further disturbance spec
-(:class:`~glocal_env.disturbances.Schedule`). Initial plans are cached in-process (LRU) by scenario content,
-planner config and planner seed, so approaches compared on one mission seed share it.
+(:class:`~glocal_env.disturbances.Schedule`). Initial plans are cached in-process (LRU) by
+scenario content, the initial plan's planner config (``MissionConfig.initial_plan_planner``)
+and planner seed, so approaches compared on one mission seed share it.
 """
 
 from __future__ import annotations
@@ -143,7 +144,7 @@ class Mission:
         self._schedule = Schedule(cfg, root, (s_fail, s_reply, s_comm), base, fixed=cfg.scenario is not None)
         self.scenario = self._schedule.scenario  # with every new task pre-allocated (unreleased)
         plan_seed = int(s_plan.generate_state(1, np.uint64)[0] >> np.uint64(1))
-        self.static, self.initial = initial_plan(self.scenario, cfg.planner, plan_seed, base.n_tasks)
+        self.static, self.initial = initial_plan(self.scenario, cfg.initial_plan_planner, plan_seed, base.n_tasks)
         self._replan_rng = np.random.default_rng(s_plan.spawn(1)[0])
         self.state: MissionState = dynamics.initial_state(self.static, self.initial.routes, self.initial.finish_times_s)
         self.state.task_released[base.n_tasks:] = False

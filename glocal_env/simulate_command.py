@@ -42,9 +42,12 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--approach", default="glocal",
                    help=f"re-allocation approach: {', '.join(POLICY_NAMES)}, or a checkpoint *.zip (default glocal)")
     p.add_argument("--seed", type=int, default=0, help="mission seed: scenario, failures, replies (default 0)")
-    p.add_argument("--planner", default=None,
-                   help="planner for the initial plan and re-plans: ga|memetic|greedy|ortools "
+    p.add_argument("--planner", default=None, metavar="NAME[:POPxGEN]",
+                   help="planner for re-plans (and the initial plan unless --initial-planner): "
+                        "ga|memetic|greedy|ortools, optionally with a budget, e.g. ga:200x2000 "
                         "(default: the paper's GA, population 500, 5000 generations; greedy is instant)")
+    p.add_argument("--initial-planner", default=None, metavar="NAME[:POPxGEN]",
+                   help="planner of the initial plan, e.g. ga:500x5000 (default: --planner)")
     p.add_argument("--planner-latency", type=float, default=None, metavar="SECONDS",
                    help=f"simulated seconds a re-plan takes (default {MissionConfig.planner_latency_s:g})")
     p.add_argument("--insertion", choices=INSERTIONS, default=None,
@@ -70,7 +73,8 @@ def _env_config(args: argparse.Namespace) -> dict[str, Any]:
         config["scenario"] = load_scenario(args.scenario)
     else:
         config.update(n_tasks=args.tasks, n_agents=args.agents, n_capabilities=args.capabilities)
-    optional = {"planner": args.planner, "planner_latency_s": args.planner_latency,
+    optional = {"planner": args.planner, "initial_planner": args.initial_planner,
+                "planner_latency_s": args.planner_latency,
                 "insertion": args.insertion, "reply_model": args.reply_model, "replan": args.replan}
     config.update({k: v for k, v in optional.items() if v is not None})
     return config

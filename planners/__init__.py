@@ -67,13 +67,35 @@ class PlannerConfig:
     def with_(self, **changes: Any) -> PlannerConfig:
         return replace(self, **changes)
 
+    @classmethod
+    def parse(cls, spec: str) -> PlannerConfig:
+        """``"greedy"`` -> ``PlannerConfig("greedy")``; ``"ga:60x300"`` -> population 60, 300 generations."""
+        if not isinstance(spec, str):
+            raise TypeError(f"planner: expected a spec string NAME or NAME:POPxGEN, got {type(spec).__name__}")
+        name, _, budget = spec.partition(":")
+        if not budget:
+            return cls(name)
+        try:
+            population, generations = (int(x) for x in budget.split("x"))
+        except ValueError:
+            raise ValueError(f"planner: expected NAME or NAME:POPxGEN, got {spec!r}") from None
+        return cls(name, population=population, generations=generations)
+
+    def spec(self) -> str:
+        """The :meth:`parse` string of this config (``time_limit_s`` is not part of it)."""
+        if self.population is None and self.generations is None:
+            return self.name
+        if self.population is None or self.generations is None:
+            return f"{self.name}(population={self.population}, generations={self.generations})"
+        return f"{self.name}:{self.population}x{self.generations}"
+
 
 def as_config(planner: str | PlannerConfig) -> PlannerConfig:
-    """Accept a planner name or a :class:`PlannerConfig`."""
+    """Accept a planner name, a spec ``NAME:POPxGEN`` (:meth:`PlannerConfig.parse`) or a :class:`PlannerConfig`."""
     if isinstance(planner, PlannerConfig):
         return planner
     if isinstance(planner, str):
-        return PlannerConfig(planner)
+        return PlannerConfig.parse(planner)
     raise TypeError(f"planner: expected a name or PlannerConfig, got {type(planner).__name__}")
 
 

@@ -88,7 +88,7 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
     sched = Schedule(cfg, root, (s_fail, s_reply, s_comm), base, fixed=cfg.scenario is not None)  # the shared draws
     scenario = sched.scenario
     plan_seed = int(s_plan.generate_state(1, np.uint64)[0] >> np.uint64(1))
-    static, first = initial_plan(scenario, cfg.planner, plan_seed, base.n_tasks)
+    static, first = initial_plan(scenario, cfg.initial_plan_planner, plan_seed, base.n_tasks)
     replan_rng = np.random.default_rng(s_plan.spawn(1)[0])
     st = dynamics.initial_state(static, first.routes, first.finish_times_s)
     st.task_released[base.n_tasks:] = False

@@ -70,7 +70,9 @@ class ExperimentConfig:
         budgets: planner name -> (population, generations), its GA budget; ``None`` entries and
             planners not listed take the planner's own defaults (``ga``: the paper's 500 x 5000).
         planner_latencies_s: simulated re-plan latencies [s]; ``None``: the simulator's default only.
-        mission: further ``MissionConfig`` fields, the same for every mission (e.g. ``comm_loss_prob``).
+        mission: further ``MissionConfig`` fields, the same for every mission (e.g. ``comm_loss_prob``,
+            or ``initial_planner="ga:500x5000"``: the initial plans' planner and budget, stored
+            as a spec string; by default each grid planner makes its own initial plans).
             ``min_holders`` defaults to the simulator's rule for the grid's *largest* failure
             count (and smallest team), so that every failure count of a repetition plays on
             the same scenario and initial plan.
@@ -128,6 +130,13 @@ class ExperimentConfig:
         if clash:
             raise ValueError(f"mission: {', '.join(sorted(clash))} are grid values, set them with their own option")
         mission = dict(self.mission)
+        if mission.get("initial_planner") is not None:
+            from planners import as_config
+
+            try:
+                mission["initial_planner"] = as_config(mission["initial_planner"]).spec()
+            except (TypeError, ValueError) as exc:
+                raise type(exc)(f"mission: initial_planner: {exc}") from None
         try:
             from glocal_env.config import MissionConfig
 

@@ -54,6 +54,9 @@ def add_parser(subparsers: Any) -> None:
                    help="population of every planner of the grid (default: the preset's GA budget; other planners their own)")
     p.add_argument("--generations", type=int, default=None,
                    help="generations of every planner of the grid (default as --population)")
+    p.add_argument("--initial-planner", default=None, metavar="NAME[:POPxGEN]",
+                   help="planner of the initial plans with its budget, e.g. ga:500x5000 "
+                        "(default: each grid planner with its budget, as for re-plans)")
     p.add_argument("--planner-latency", nargs="+", type=float, default=None, metavar="SECONDS",
                    help="simulated re-plan latency [s]; several values make a latency sweep (default: the simulator's, 10 s)")
     p.add_argument("--mission", nargs="+", default=None, metavar="KEY=VALUE",
@@ -144,7 +147,8 @@ def run(args: argparse.Namespace) -> int:
         planners=tuple(args.planner) if args.planner else None,
         population=args.population, generations=args.generations,
         planner_latencies_s=tuple(args.planner_latency) if args.planner_latency else None,
-        mission=parse_mission(args.mission) or None,
+        mission={**parse_mission(args.mission),
+                 **({"initial_planner": args.initial_planner} if args.initial_planner else {})} or None,
     )
     out = args.out if args.out is not None else Path("results") / args.preset
     t0 = time.perf_counter()

@@ -44,6 +44,8 @@ class TrainConfig:
             a name, or ``"ga:POPxGEN"`` for a GA budget (:func:`planner_config`). The default mixes
             greedy (good plans) with a small GA (poor, unbalanced plans, like the paper's GA's at
             n = 100-150), so that the policy meets both kinds of plan; both are fast.
+        initial_planner: planner spec of every training mission's initial plan (``None``: the
+            episode's planner, as for re-plans).
         bid_mode: how network actions become bids (:func:`policies.learned.to_bids`):
             "positive" (default) never declines, so the policy learns the allocation alone and
             does not depend on the planner's quality; "decline" lets it learn when to call the
@@ -71,6 +73,7 @@ class TrainConfig:
     failures: tuple[int, ...] = (1, 2, 3)
     agents: int = 10
     planners: tuple[str, ...] = ("greedy", "ga:100x1000")
+    initial_planner: str | None = None
     bid_mode: str = "positive"
     shaping: float = 0.0
     env_kwargs: tuple[tuple[str, Any], ...] = ()
@@ -124,6 +127,11 @@ class TrainConfig:
             raise ValueError("planners: expected at least one planner spec")
         for spec in self.planners:
             planner_config(spec)
+        if self.initial_planner is not None:
+            try:
+                planner_config(self.initial_planner)
+            except (TypeError, ValueError) as exc:
+                raise type(exc)(str(exc).replace("planners:", "initial_planner:", 1)) from None
         if self.bid_mode not in ("decline", "positive"):
             raise ValueError(f"bid_mode: expected 'decline' or 'positive', got {self.bid_mode!r}")
         if not (float(self.ent_coef) >= 0):
@@ -139,16 +147,10 @@ def planner_config(spec: str) -> Any:
     """``"greedy"`` -> ``PlannerConfig("greedy")``; ``"ga:60x300"`` -> GA, population 60, 300 generations."""
     from planners import PlannerConfig
 
-    if not isinstance(spec, str):
-        raise TypeError(f"planners: expected planner spec strings, got {type(spec).__name__}")
-    name, _, budget = spec.partition(":")
-    if not budget:
-        return PlannerConfig(name)
     try:
-        population, generations = (int(x) for x in budget.split("x"))
-    except ValueError:
-        raise ValueError(f"planners: expected NAME or NAME:POPxGEN, got {spec!r}") from None
-    return PlannerConfig(name, population=population, generations=generations)
+        return PlannerConfig.parse(spec)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"planners: {exc}") from None
 
 
 class MissionMixture(ParallelEnv):
@@ -182,8 +184,10 @@ class MissionMixture(ParallelEnv):
         self.shaping = float(config.shaping)
         self._potential = 0.0
         self.cells = [(n, f, p) for n in config.tasks for f in config.failures for p in config.planners]
+        initial = None if config.initial_planner is None else planner_config(config.initial_planner)
         self._envs = [glocal_env.parallel_env(n_tasks=n, n_agents=config.agents, n_failures=f,
-                                              planner=planner_config(p), **dict(config.env_kwargs))
+                                              planner=planner_config(p), initial_planner=initial,
+                                              **dict(config.env_kwargs))
                       for n, f, p in self.cells]
         self.cell = 0
         self.env = self._envs[0]

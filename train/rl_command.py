@@ -43,6 +43,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "(partial:1 temporary:1 new_tasks:2; glocal_env.disturbances)")
     p.add_argument("--planners", nargs="+", default=d.planners, metavar="SPEC",
                    help=f"planner specs drawn per episode, NAME or ga:POPxGEN (default {' '.join(d.planners)})")
+    p.add_argument("--initial-planner", default=None, metavar="SPEC",
+                   help="planner spec of every mission's initial plan, NAME or ga:POPxGEN (default: the episode's planner)")
     p.add_argument("--envs", type=int, default=d.n_envs, help=f"env copies (default {d.n_envs})")
     p.add_argument("--n-steps", type=int, default=d.n_steps, help=f"PPO rollout steps per slot (default {d.n_steps})")
     p.add_argument("--batch-size", type=int, default=d.batch_size, help=f"PPO minibatch (default {d.batch_size})")
@@ -99,7 +101,8 @@ def run_train(args: argparse.Namespace) -> int:
     from train.rl import train
 
     config = TrainConfig(tasks=tuple(args.tasks), failures=tuple(args.failures), agents=args.agents,
-                         planners=tuple(args.planners), total_steps=args.steps, n_envs=args.envs, n_steps=args.n_steps,
+                         planners=tuple(args.planners), initial_planner=args.initial_planner,
+                         total_steps=args.steps, n_envs=args.envs, n_steps=args.n_steps,
                          batch_size=args.batch_size, n_epochs=args.epochs, learning_rate=args.lr,
                          gamma=args.gamma, gae_lambda=args.gae_lambda, net_arch=tuple(args.net_arch), shaping=args.shaping, sde=args.sde,
                          ent_coef=args.ent_coef, seed=args.seed, checkpoint_every=args.checkpoint_every,
