@@ -14,6 +14,16 @@ Defaults that are choices, not the paper's (each is a parameter):
     request/plan round trip. Makespans are 10^4-10^5 s at the paper's scale, so the
     comparison is insensitive to it within 1-100 s; sweep it if you doubt that.
 
+``latency_model = "fixed"``; ``ticks_per_work``, ``ticks_per_second = 50``
+    How a re-plan's cost in ticks is counted (:mod:`glocal_env.latency`): ``fixed`` uses
+    ``planner_latency_s`` above; ``work`` charges ``ticks_per_work`` ticks per unit of the
+    work the planner reports (deterministic); ``measured`` charges the call's wall time x
+    ``ticks_per_second`` (not reproducible). 50 update rounds per second is an assumption
+    (a ROS-like team of ~10 nodes at a few tens of Hz), not a figure of the paper; the
+    ``ticks_per_work`` default is the same 50 ticks per second of GA work at this machine's
+    single-core GA speed (:data:`GA_STEPS_PER_CPU_S`, ``benchmarks/bench_work.py``). Both are
+    parameters to sweep, not answers.
+
 ``reply_model = "delayed"`` with ``reply_check_interval_s = 0.1``, ``reply_latency_s = 0.01``, ``reply_loss_prob = 0``
     How help-request replies arrive (Sect. VI-B b). Robots are single-threaded ROS-like
     nodes with a control loop of period ``reply_check_interval_s`` (10 Hz, the usual
@@ -55,6 +65,9 @@ _GENERATED_CAPABILITIES_PER_AGENT: int = inspect.signature(generate_scenario).pa
     "capabilities_per_agent"].default[1]
 REPLY_MODELS = ("delayed", "all")
 REPLAN_MODES = ("blocking", "background")
+#: GA steps (route-gene evaluations + selection draws, ``Plan.work``) per CPU second on this
+#: project's 2-core benchmark machine (``python benchmarks/bench_work.py``)
+GA_STEPS_PER_CPU_S: float = 2.5e7
 
 
 def _check_int(name: str, value: Any, low: int) -> None:
@@ -111,8 +124,13 @@ class MissionConfig:
             "the initial plan making is not bounded by time, the re-planning is", so a study
             can give the initial plan a large budget and re-plans a bounded one
             (:attr:`initial_plan_planner` is the value used).
-        planner_latency_s: simulated time a re-plan takes [s] (module docstring); rounded
-            up to whole ticks.
+        planner_latency_s: simulated time a re-plan takes [s] with ``latency_model="fixed"``
+            (module docstring); rounded up to whole ticks.
+        latency_model: ``"fixed"``, ``"work"`` or ``"measured"`` (:mod:`glocal_env.latency`),
+            or an object with ``ticks(plan) -> int`` and ``reproducible``.
+        ticks_per_work: ticks per unit of ``Plan.work`` with ``latency_model="work"`` [ticks].
+        ticks_per_second: update rounds per second of planner wall time with
+            ``latency_model="measured"`` [ticks/s].
         insertion: where a robot puts a task it wins: ``"cheapest"`` (cheapest insertion
             into its remaining route) or ``"append"`` (at the end).
         reply_model: ``"delayed"`` (default) or ``"all"`` (module docstring).
@@ -144,6 +162,9 @@ class MissionConfig:
     planner: PlannerConfig | str = PlannerConfig("ga")
     initial_planner: PlannerConfig | str | None = None
     planner_latency_s: float = 10.0
+    latency_model: Any = "fixed"
+    ticks_per_work: float = 50.0 / GA_STEPS_PER_CPU_S
+    ticks_per_second: float = 50.0
     insertion: str = "cheapest"
     reply_model: str = "delayed"
     reply_timeout_s: float = 5.0
@@ -194,6 +215,16 @@ class MissionConfig:
             except (TypeError, ValueError) as exc:
                 raise type(exc)(f"initial_planner: {exc}") from None
         _check_float("planner_latency_s", self.planner_latency_s, 0.0)
+        from glocal_env.latency import LATENCY_MODELS
+
+        if isinstance(self.latency_model, str):
+            if self.latency_model not in LATENCY_MODELS:
+                raise ValueError(f"latency_model: expected one of {LATENCY_MODELS}, got {self.latency_model!r}")
+        elif not callable(getattr(self.latency_model, "ticks", None)):
+            raise TypeError(f"latency_model: expected a name or an object with ticks(plan), "
+                            f"got {type(self.latency_model).__name__}")
+        _check_float("ticks_per_work", self.ticks_per_work, 0.0)
+        _check_float("ticks_per_second", self.ticks_per_second, 0.0)
         if self.insertion not in INSERTIONS:
             raise ValueError(f"insertion: expected one of {INSERTIONS}, got {self.insertion!r}")
         if self.reply_model not in REPLY_MODELS:

@@ -30,8 +30,9 @@ candidate when capable; ties to the lowest robot index); the winner inserts it i
 route. If every task finds a taker the failure is repaired locally and t_rp = t_f +
 settle_ticks. The first round without a taker cancels the rest: every robot drops its
 tasks (progress of a task in execution is lost) and idles where it stands while the
-planner runs for ``planner_latency_s``; its plan covers every task the team believes
-unfinished from the robots' positions, and t_rp = its arrival time. With
+planner runs (``MissionConfig.latency_model``: a fixed ``planner_latency_s``, or ticks
+from the plan's work or wall time, :mod:`glocal_env.latency`); its plan covers every
+task the team believes unfinished from the robots' positions, and t_rp = its arrival. With
 ``replan="background"`` the team never stops: rounds without a taker pool their task and
 every failure requests a plan that is adopted on arrival only if shorter
 (:mod:`glocal_env.background`).
@@ -68,6 +69,7 @@ import numpy as np
 from glocal_env import background, decision, dynamics
 from glocal_env.config import MissionConfig
 from glocal_env.disturbances import Schedule, World
+from glocal_env.latency import FixedLatency, latency_model
 from glocal_env.scenario import Scenario, generate_scenario
 from glocal_env.state import MissionResult, MissionState, Round, RoundOutcome
 from planners import Plan, PlannerConfig, PlanningState, plan
@@ -146,6 +148,7 @@ class Mission:
         plan_seed = int(s_plan.generate_state(1, np.uint64)[0] >> np.uint64(1))
         self.static, self.initial = initial_plan(self.scenario, cfg.initial_plan_planner, plan_seed, base.n_tasks)
         self._replan_rng = np.random.default_rng(s_plan.spawn(1)[0])
+        self._latency = latency_model(cfg)
         self.state: MissionState = dynamics.initial_state(self.static, self.initial.routes, self.initial.finish_times_s)
         self.state.task_released[base.n_tasks:] = False
         self.capable = self.static.capable.copy()  # (m, n) robot can do task now (partial failures remove some)
@@ -446,10 +449,14 @@ class Mission:
         st.orphaned = ()
         task_ids = np.flatnonzero(f["unfinished"])
         dynamics.drop_all_tasks(st)
-        arrival = f["time_s"] + cfg.tick_s * math.ceil(cfg.planner_latency_s / cfg.tick_s - 1e-9)
-        ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - arrival, nan=0.0), 0.0)  # stopped robots
+        # the plan's time origin is its arrival; a latency that depends on the plan (work, measured) is not
+        # known before the call, so stopped robots' ready times are then counted from the request (conservative)
+        known = isinstance(self._latency, FixedLatency)
+        origin = f["time_s"] + (cfg.tick_s * self._latency.n_ticks if known else 0.0)
+        ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - origin, nan=0.0), 0.0)  # stopped robots
         state = PlanningState(self.planning_scenario(), task_ids, st.agent_position_m, ready, st.agent_alive)
         new_plan = plan(state, cfg.planner, seed=int(self._replan_rng.integers(2**63)))
+        arrival = f["time_s"] + cfg.tick_s * self._latency.ticks(new_plan)
         st.waiting_for_plan_until_s = arrival
         st.events.append((f["time_s"], "replan_request", {"tasks": int(task_ids.size), "arrival_s": arrival}))
         self._arrival = (arrival, new_plan)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from glocal_env.config import INSERTIONS, REPLAN_MODES, REPLY_MODELS, MissionConfig
+from glocal_env.latency import LATENCY_MODELS
 from glocal_env.state import MissionResult
 from policies import POLICY_NAMES, make_policy, run_episode
 
@@ -49,7 +50,17 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--initial-planner", default=None, metavar="NAME[:POPxGEN]",
                    help="planner of the initial plan, e.g. ga:500x5000 (default: --planner)")
     p.add_argument("--planner-latency", type=float, default=None, metavar="SECONDS",
-                   help=f"simulated seconds a re-plan takes (default {MissionConfig.planner_latency_s:g})")
+                   help=f"ticks a re-plan takes with --latency-model fixed, in seconds of tick_s "
+                        f"(default {MissionConfig.planner_latency_s:g})")
+    p.add_argument("--latency-model", choices=LATENCY_MODELS, default=None,
+                   help="re-plan cost in ticks: fixed (--planner-latency, default), work (--ticks-per-work x the "
+                        "planner's reported work; deterministic) or measured (--ticks-per-second x its wall time; "
+                        "not reproducible)")
+    p.add_argument("--ticks-per-work", type=float, default=None,
+                   help=f"ticks per work unit with --latency-model work (default {MissionConfig.ticks_per_work:g})")
+    p.add_argument("--ticks-per-second", type=float, default=None,
+                   help=f"ticks per planner wall second with --latency-model measured "
+                        f"(default {MissionConfig.ticks_per_second:g})")
     p.add_argument("--insertion", choices=INSERTIONS, default=None,
                    help="where a robot puts a task it wins (default: cheapest)")
     p.add_argument("--reply-model", choices=REPLY_MODELS, default=None,
@@ -74,7 +85,8 @@ def _env_config(args: argparse.Namespace) -> dict[str, Any]:
     else:
         config.update(n_tasks=args.tasks, n_agents=args.agents, n_capabilities=args.capabilities)
     optional = {"planner": args.planner, "initial_planner": args.initial_planner,
-                "planner_latency_s": args.planner_latency,
+                "planner_latency_s": args.planner_latency, "latency_model": args.latency_model,
+                "ticks_per_work": args.ticks_per_work, "ticks_per_second": args.ticks_per_second,
                 "insertion": args.insertion, "reply_model": args.reply_model, "replan": args.replan}
     config.update({k: v for k, v in optional.items() if v is not None})
     return config

@@ -452,10 +452,21 @@ def update_route_times(genes, seg, arrays, touched, rt):
 
 
 @njit(cache=True)
-def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes):
+def timed_genes(seg, touched, alive):
+    """Route-gene evaluations of re-timing the touched live robots: each route's tasks plus its end leg."""
+    total = 0
+    for a in range(touched.shape[0]):
+        if touched[a] and alive[a]:
+            total += 1 + (seg[1, a] if seg[0, a] >= 0 else 0)
+    return total
+
+
+@njit(cache=True)
+def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes, work):
     """Random feasible population in slots ``0 .. pop-1`` (slot 0 = ``warm_genes`` if given).
 
-    Returns the number of route evaluations.
+    Returns the number of route evaluations; adds its route-gene evaluations to ``work[0]``
+    (see :func:`run_generations`).
     """
     np.random.seed(seed)
     p = arrays.duration.shape[0]
@@ -471,6 +482,7 @@ def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes):
             genes[0, :lengths[0]] = warm_genes
         fill_segments(genes[i], lengths[i], p, seg)
         n_eval += update_route_times(genes[i], seg, arrays, touched, rt[i])
+        work[0] += timed_genes(seg, touched, arrays.alive)
         fit[i] = rt[i].max()
     return n_eval
 
@@ -498,8 +510,12 @@ def _elites(fit, cur, n_elite, out):
 
 @njit(cache=True)
 def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, history, mutation_prob, n_elite,
-                    tournament_size):
+                    tournament_size, work):
     """Run ``n_generations`` generations in place; returns the number of route evaluations.
+
+    Adds the loop's elementary steps to ``work`` (int64 (2,)): ``work[0]`` route-gene
+    evaluations (a re-timed route of r tasks counts r + 1), ``work[1]`` selection draws
+    (``tournament_size`` entrants and one mutation coin per selected individual).
 
     The population is ``cur`` (pop,) of slot indices into a pool of ``2 * pop`` slots
     (``genes`` (2 pop, p + m) int32, ``lengths``, ``rt`` (2 pop, m) route finish times,
@@ -530,6 +546,7 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
         free = 0
         for i in range(n_elite, pop):
             win = cur[np.random.randint(0, pop)]
+            work[1] += tournament_size + 1
             for _ in range(1, tournament_size):
                 rival = cur[np.random.randint(0, pop)]
                 if fit[rival] < fit[win]:
@@ -545,6 +562,7 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
                 touched[:] = False
                 lengths[dst], applied = mutate(genes[dst], n, p, arrays.capable, arrays.alive, seg, touched)
                 n_eval += update_route_times(genes[dst], seg, arrays, touched, rt[dst])
+                work[0] += timed_genes(seg, touched, arrays.alive)
                 fit[dst] = rt[dst].max()
                 nxt[i] = dst
             else:

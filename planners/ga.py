@@ -107,6 +107,10 @@ def _check_fraction(name: str, value: float) -> float:
     return float(value)
 
 
+WORK_UNIT = "GA steps (route-gene evaluations + selection draws)"
+"""What :attr:`Plan.work <planners.problem.Plan.work>` counts for the GA."""
+
+
 def _warm_jit() -> None:
     """Compile (or load from cache) every kernel once per process on a tiny instance."""
     global _jit_warm
@@ -121,8 +125,8 @@ def _warm_jit() -> None:
 
 
 def _search(state: PlanningState, *, seed, population, generations, time_limit_s, warm_start, mutation_prob,
-            elite_fraction, tournament_size) -> tuple[np.ndarray, int, int, np.ndarray]:
-    """Run the GA; returns (best chromosome, generations run, route evaluations, history)."""
+            elite_fraction, tournament_size) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    """Run the GA; returns (best chromosome, generations run, route evaluations, history, work counts (2,))."""
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     base_seed = int(rng.integers(0, 2**63 - 1))
     n_chunks = math.ceil(generations / CHUNK_GENERATIONS)
@@ -138,17 +142,18 @@ def _search(state: PlanningState, *, seed, population, generations, time_limit_s
     history = np.zeros(generations)
     n_elite = min(population, max(1, round(elite_fraction * population)))
     t0 = time.perf_counter()
-    evaluations = K.init_population(int(words[0]), arrays, genes, lengths, rt, fit, cur, warm)
+    work = np.zeros(2, np.int64)
+    evaluations = K.init_population(int(words[0]), arrays, genes, lengths, rt, fit, cur, warm, work)
     done = 0
     for chunk in range(n_chunks):
         if time_limit_s is not None and time.perf_counter() - t0 >= time_limit_s:
             break
         n = min(CHUNK_GENERATIONS, generations - done)
         evaluations += K.run_generations(int(words[1 + chunk]), n, arrays, genes, lengths, rt, fit, cur,
-                                         history[done:done + n], mutation_prob, n_elite, tournament_size)
+                                         history[done:done + n], mutation_prob, n_elite, tournament_size, work)
         done += n
     best = cur[int(np.argmin(fit[cur]))]
-    return genes[best, :lengths[best]].copy(), done, int(evaluations), history[:done].copy()
+    return genes[best, :lengths[best]].copy(), done, int(evaluations), history[:done].copy(), work
 
 
 def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, population: int | None = None,
@@ -171,7 +176,11 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
         A :class:`~planners.problem.Plan` with ``seconds`` (wall time, JIT compilation
         excluded), ``generations`` run, ``population``, ``evaluations`` (route
         evaluations: every live robot of every initial individual plus each route a
-        mutation re-timed) and ``history`` (best makespan [s] after each generation).
+        mutation re-timed), ``work`` (the search's elementary steps, :data:`WORK_UNIT`:
+        route-gene evaluations, a re-timed route of r tasks counting r + 1, plus selection
+        draws, ``tournament_size`` entrants and one mutation coin per selected individual;
+        deterministic, and proportional to the search's CPU time, ``benchmarks/bench_work.py``)
+        and ``history`` (best makespan [s] after each generation).
     """
     population = _positive_int("population", POPULATION if population is None else population, 2)
     generations = _positive_int("generations", GENERATIONS if generations is None else generations, 0)
@@ -183,11 +192,12 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
     if not isinstance(seed, (int, np.integer, np.random.Generator)) or isinstance(seed, bool):
         raise TypeError(f"seed: expected an int or numpy.random.Generator, got {type(seed).__name__}")
     if state.n_pending == 0:
-        return make_plan(state, [np.zeros(0, np.int64)] * state.scenario.n_agents, "ga", population=population)
+        return make_plan(state, [np.zeros(0, np.int64)] * state.scenario.n_agents, "ga", population=population,
+                         work_unit=WORK_UNIT)
     _warm_jit()
     t0 = time.perf_counter()
     problem = UnitProblem(state) if state.precedence.n_groups else state  # chained tasks kept together, in order
-    genes, done, evaluations, history = _search(
+    genes, done, evaluations, history, work = _search(
         problem, seed=seed, population=population, generations=generations, time_limit_s=time_limit_s,
         warm_start=warm_start, mutation_prob=mutation_prob, elite_fraction=elite_fraction,
         tournament_size=tournament_size)
@@ -198,4 +208,5 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
         if warm_start is not None and state.makespan(warm_start) < state.makespan(routes):
             routes = warm_start  # its groups were closed up to enter the GA; never return worse
     return make_plan(state, routes, "ga", seconds=seconds, generations=done,
-                     population=population, evaluations=evaluations, history=history)
+                     population=population, evaluations=evaluations, history=history, work=int(work.sum()),
+                     work_unit=WORK_UNIT)

@@ -36,8 +36,10 @@ from planners.problem import (
 
 @njit(cache=True)
 def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration, ready, capable):
-    """Returns (flat, lengths): routes as concatenated local indices and per-robot lengths."""
+    """Returns (flat, lengths, work): routes as concatenated local indices, per-robot lengths, and
+    :data:`WORK_UNIT` steps (insertion positions evaluated + regret-table entries read)."""
     m, p = capable.shape
+    work = 0
     routes = np.zeros((m, p), dtype=np.int64)
     lengths = np.zeros(m, dtype=np.int64)
     cost = np.full((m, p), np.inf)
@@ -47,6 +49,7 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
             if capable[a, j]:
                 pos[a, j], cost[a, j] = _kernels.best_insertion(a, routes[a], 0, j, dist_tt, dist_from_start, dist_to_end,
                                                                empty_cost, speed, duration, ready)
+                work += 1
     assigned = np.zeros(p, dtype=np.bool_)
     for _ in range(p):
         best_j = -1
@@ -56,6 +59,7 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
         for j in range(p):
             if assigned[j]:
                 continue
+            work += m
             f1 = np.inf
             f2 = np.inf
             a1 = -1
@@ -82,12 +86,17 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
             if not assigned[k] and capable[a, k]:
                 pos[a, k], cost[a, k] = _kernels.best_insertion(a, routes[a], lengths[a], k, dist_tt, dist_from_start,
                                                                dist_to_end, empty_cost, speed, duration, ready)
+                work += lengths[a] + 1
     flat = np.empty(p, dtype=np.int64)
     at = 0
     for a in range(m):
         flat[at:at + lengths[a]] = routes[a, :lengths[a]]
         at += lengths[a]
-    return flat, lengths
+    return flat, lengths, work
+
+
+WORK_UNIT = "greedy steps (insertion positions evaluated + regret-table entries read)"
+"""What :attr:`Plan.work <planners.problem.Plan.work>` counts for ``greedy``."""
 
 
 @njit(cache=True)
@@ -185,12 +194,18 @@ def greedy_flat(arrays: ProblemArrays, precedence: PrecedenceArrays | None = Non
 
     ``precedence`` (:attr:`PlanningState.precedence`) with pending groups selects the group-aware kernel.
     """
+    return _greedy(arrays, precedence)[:2]
+
+
+def _greedy(arrays: ProblemArrays, precedence: PrecedenceArrays | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """(flat, lengths, work); work is -1 for the group-aware kernel, which does not count it."""
     a = arrays
     if precedence is not None and precedence.n_groups:
         c = precedence
-        return regret_insertion_groups(a.dist_tt, a.dist_from_start, a.dist_to_end, a.empty_cost, a.speed, a.duration,
-                                       a.ready, a.capable, c.group_of, c.group_start, c.group_members, c.pred_start,
-                                       c.pred_list, c.succ_start, c.succ_list)
+        flat, lengths = regret_insertion_groups(a.dist_tt, a.dist_from_start, a.dist_to_end, a.empty_cost, a.speed,
+                                                a.duration, a.ready, a.capable, c.group_of, c.group_start,
+                                                c.group_members, c.pred_start, c.pred_list, c.succ_start, c.succ_list)
+        return flat, lengths, -1
     return regret_insertion(a.dist_tt, a.dist_from_start, a.dist_to_end, a.empty_cost, a.speed, a.duration, a.ready,
                             a.capable)
 
@@ -200,14 +215,16 @@ def plan_greedy(state: PlanningState, *, seed=0, population=None, generations=No
     """Regret-insertion plan for ``state``; deterministic, so ``seed`` and the budgets are ignored.
 
     A ``warm_start`` plan is returned instead when it is better. ``seconds`` excludes
-    the one-time numba compilation / cache load.
+    the one-time numba compilation / cache load; ``work`` counts :data:`WORK_UNIT`.
     """
     _compile()
     t0 = time.perf_counter()
-    routes = state.from_flat(*greedy_flat(state.arrays, state.precedence))
+    flat, lengths, work = _greedy(state.arrays, state.precedence)
+    routes = state.from_flat(flat, lengths)
     if warm_start is not None and state.objective(warm_start) < state.objective(routes):
         routes = warm_start
-    return make_plan(state, routes, "greedy", seconds=time.perf_counter() - t0)
+    counted = dict(work=int(work), work_unit=WORK_UNIT) if work >= 0 else {}
+    return make_plan(state, routes, "greedy", seconds=time.perf_counter() - t0, **counted)
 
 
 

@@ -80,6 +80,10 @@ def _transit_matrices(state: PlanningState, scale: int) -> list[list[list[int]]]
     return out
 
 
+WORK_UNIT = "OR-Tools search branches (time-limited: depends on machine speed)"
+"""What :attr:`Plan.work <planners.problem.Plan.work>` counts for ``ortools``."""
+
+
 def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=None,
                  time_limit_s: float | None = None, warm_start: tuple[np.ndarray, ...] | None = None) -> Plan:
     """OR-Tools plan for ``state`` within ``time_limit_s`` [s] (default :data:`DEFAULT_TIME_LIMIT_S`)."""
@@ -144,7 +148,9 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
                 index = solution.Value(routing.NextVar(index))
             routes.append(np.array(route, dtype=np.int64))
     seconds = time.perf_counter() - t0
-    plan = make_plan(state, routes, "ortools", seconds=seconds)
+    # the solver's own count of search-tree branches: grows with the time limit, so not reproducible
+    work = dict(work=int(routing.solver().Branches()), work_unit=WORK_UNIT)
+    plan = make_plan(state, routes, "ortools", seconds=seconds, **work)
     if warm_start is not None and state.objective(warm_start) < plan.objective_s:
-        return make_plan(state, warm_start, "ortools", seconds=seconds)
+        return make_plan(state, warm_start, "ortools", seconds=seconds, **work)
     return plan

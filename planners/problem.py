@@ -310,6 +310,12 @@ class Plan:
         seconds: planner wall time [s], excluding one-time JIT compilation.
         generations, population, evaluations: search effort (0 for constructive planners).
         history: best makespan [s] after each generation (empty for constructive planners).
+        work: the elementary steps this call did, a deterministic count in ``work_unit``
+            (planner-specific: ``ga`` route-gene evaluations + selection draws, ``greedy``
+            insertion positions evaluated, ``ortools`` search branches); it grows with the
+            unfinished tasks and the budget and drives the ``work`` re-plan latency model
+            (:mod:`glocal_env.latency`).
+        work_unit: what ``work`` counts; ``""`` when the planner does not report work (``memetic``).
     """
 
     routes: tuple[np.ndarray, ...]
@@ -322,6 +328,8 @@ class Plan:
     population: int = 0
     evaluations: int = 0
     history: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    work: int = 0
+    work_unit: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (the ``glocal plan --json`` object)."""
@@ -335,6 +343,8 @@ class Plan:
             "generations": int(self.generations),
             "population": int(self.population),
             "evaluations": int(self.evaluations),
+            "work": int(self.work),
+            "work_unit": self.work_unit,
         }
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from glocal_env import dynamics
 from glocal_env.config import MissionConfig
 from glocal_env.disturbances import Schedule, World
+from glocal_env.latency import FixedLatency, latency_model
 from glocal_env.mission import initial_plan
 from glocal_env.scenario import Scenario, generate_scenario
 from glocal_env.state import MissionState, Round
@@ -181,13 +182,14 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
         else:
             counts["planner_calls"] += 1
             dynamics.drop_all_tasks(st)
-            t_arrival = now + tick * math.ceil(cfg.planner_latency_s / tick - 1e-9)
-            ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - t_arrival, nan=0.0), 0.0)
+            latency = latency_model(cfg)  # a plan-dependent latency counts stopped robots from the request
+            origin = now + (tick * latency.n_ticks if isinstance(latency, FixedLatency) else 0.0)
+            ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - origin, nan=0.0), 0.0)
             planning = scenario if (st.agent_capabilities == scenario.agent_capabilities).all() else Scenario(
                 **{**scenario.to_arrays(), "agent_capabilities": st.agent_capabilities.copy()})
             ps = PlanningState(planning, np.flatnonzero(unfinished), st.agent_position_m, ready, st.agent_alive)
             new_plan = plan(ps, cfg.planner, seed=int(replan_rng.integers(2**63)))
-            arrival = (t_arrival, new_plan)
+            arrival = (now + tick * latency.ticks(new_plan), new_plan)
     counts["failures_not_injected"] = sched.not_injected.get("full", 0)
     counts["disturbances_not_injected"] = sum(sched.not_injected.values())
     counts["makespan_s"] = planned_end()

@@ -69,7 +69,11 @@ class ExperimentConfig:
         planners: planner names (``planners.PLANNER_NAMES``) for the initial plan and re-plans.
         budgets: planner name -> (population, generations), its GA budget; ``None`` entries and
             planners not listed take the planner's own defaults (``ga``: the paper's 500 x 5000).
-        planner_latencies_s: simulated re-plan latencies [s]; ``None``: the simulator's default only.
+        latency_model: how a re-plan's cost in ticks is counted, ``fixed`` | ``work`` |
+            ``measured`` (:mod:`glocal_env.latency`); one per output directory.
+        planner_latencies_s: the swept values of that model's parameter (``fixed``: latency [s];
+            ``work``: ticks per work unit; ``measured``: ticks per second of planner wall time;
+            the ``planner_latency`` column); ``None``: the simulator's default only.
         mission: further ``MissionConfig`` fields, the same for every mission (e.g. ``comm_loss_prob``,
             or ``initial_planner="ga:500x5000"``: the initial plans' planner and budget, stored
             as a spec string; by default each grid planner makes its own initial plans).
@@ -86,6 +90,7 @@ class ExperimentConfig:
     seed: int = 0
     planners: tuple[str, ...] = ("ga",)
     budgets: Mapping[str, tuple[int | None, int | None]] = field(default_factory=dict)
+    latency_model: str = "fixed"
     planner_latencies_s: tuple[float, ...] | None = None
     mission: Mapping[str, Any] = field(default_factory=dict)
     disturbances: tuple[str, ...] = ("full",)
@@ -119,6 +124,10 @@ class ExperimentConfig:
         object.__setattr__(self, "budgets", budgets)
         if max(self.failures) >= min(self.n_agents):
             raise ValueError(f"failures: {max(self.failures)} failures leave no robot of {min(self.n_agents)}")
+        from glocal_env.latency import LATENCY_MODELS
+
+        if self.latency_model not in LATENCY_MODELS:
+            raise ValueError(f"latency_model: expected one of {LATENCY_MODELS}, got {self.latency_model!r}")
         if self.planner_latencies_s is not None:
             lat = tuple(float(x) for x in _as_tuple(self.planner_latencies_s, (int, float), "planner_latencies_s"))
             if not lat or min(lat) < 0 or not np.isfinite(lat).all():
@@ -126,7 +135,8 @@ class ExperimentConfig:
             object.__setattr__(self, "planner_latencies_s", tuple(sorted(set(lat))))
         if not isinstance(self.mission, Mapping):
             raise TypeError(f"mission: expected a mapping of MissionConfig fields, got {type(self.mission).__name__}")
-        clash = set(self.mission) & {"n_tasks", "n_agents", "n_failures", "planner", LATENCY_FIELD, "scenario"}
+        clash = set(self.mission) & {"n_tasks", "n_agents", "n_failures", "planner", "latency_model", "scenario",
+                                     self.latency_field}
         if clash:
             raise ValueError(f"mission: {', '.join(sorted(clash))} are grid values, set them with their own option")
         mission = dict(self.mission)
@@ -161,17 +171,22 @@ class ExperimentConfig:
             return self.planner_latencies_s
         from glocal_env.config import MissionConfig
 
-        default = {f.name: f.default for f in fields(MissionConfig)}[LATENCY_FIELD]
+        default = {f.name: f.default for f in fields(MissionConfig)}[self.latency_field]
         return (float(default),)
+
+    @property
+    def latency_field(self) -> str:
+        """The ``MissionConfig`` field the latency sweep sets (the model's parameter)."""
+        from glocal_env.latency import LATENCY_PARAMETERS
+
+        return LATENCY_PARAMETERS[self.latency_model]
 
     def settings(self) -> dict[str, Any]:
         """What must match for a resumed run to reuse old rows (everything not in :data:`KEY`)."""
         return {"seed": int(self.seed), "budgets": {p: list(self.budget(p)) for p in self.planners},
-                "mission": {k: _jsonable(v) for k, v in self.mission.items()}}
+                "mission": {k: _jsonable(v) for k, v in self.mission.items()}, "latency_model": self.latency_model}
 
 
-LATENCY_FIELD = "planner_latency_s"
-"""The ``MissionConfig`` field the latency sweep sets."""
 
 
 def disturbance_kinds(value: str) -> tuple[str, ...]:
@@ -258,7 +273,7 @@ class Job:
     """All missions of one (planner, n_tasks, n_agents, rep) still to run, in one process.
 
     Attributes:
-        missions: (approach, failures, planner_latency_s, disturbance) tuples.
+        missions: (approach, failures, latency parameter, disturbance) tuples (see ``latency_model``).
         factories: approach name -> policy factory registered by the caller, re-registered
             in the worker (a worker process does not share the caller's registry).
     """
@@ -273,6 +288,7 @@ class Job:
     generations: int | None = None
     mission: Mapping[str, Any] = field(default_factory=dict)
     factories: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
+    latency_model: str = "fixed"
 
     def keys(self) -> list[tuple]:
         """The :data:`KEY` of each mission."""
@@ -282,6 +298,7 @@ class Job:
 def run_job(job: Job) -> list[Row]:
     """Play every mission of ``job``; one row per mission (see :data:`COLUMNS`)."""
     import glocal_env
+    from glocal_env.latency import LATENCY_PARAMETERS
     from planners import PlannerConfig
     from policies import make_policy, register_policy, run_episode
 
@@ -293,7 +310,8 @@ def run_job(job: Job) -> list[Row]:
         failures, latency_s, disturbance = env_key
         mission = {**job.mission, **disturbance_fields(disturbance, failures, job.mission.get("disturbances"))}
         env = glocal_env.parallel_env(n_tasks=job.n_tasks, n_agents=job.n_agents, planner=planner,
-                                      **{LATENCY_FIELD: latency_s}, **mission)
+                                      latency_model=job.latency_model,
+                                      **{LATENCY_PARAMETERS[job.latency_model]: latency_s}, **mission)
         env.reset(seed=job.seed)  # the initial plan is computed (or found in the cache) here, untimed
         for approach in missions:
             policy = make_policy(approach)
@@ -336,7 +354,8 @@ def plan_jobs(config: ExperimentConfig, done: Iterable[tuple] = (),
             for n_agents in config.n_agents:
                 for rep in range(config.reps):
                     job = Job(planner, n_tasks, n_agents, rep, mission_seed(config.seed, n_tasks, n_agents, rep),
-                              every, *config.budget(planner), config.mission, dict(factories or {}))
+                              every, *config.budget(planner), config.mission, dict(factories or {}),
+                              latency_model=config.latency_model)
                     missions = tuple(m for m, k in zip(every, job.keys()) if k not in done)
                     if missions:
                         jobs.append(replace(job, missions=missions))
@@ -435,6 +454,7 @@ def check_settings(out_dir: Path, config: ExperimentConfig) -> None:
     mine = config.settings()
     if path.exists() and (Path(out_dir) / RESULTS_FILE).exists():
         theirs = json.loads(path.read_text())
+        theirs.setdefault("latency_model", "fixed")  # directories from before the latency models
         for name, value in mine.items():
             if name == "budgets":  # planners new to this directory may bring any budget
                 value = {p: b for p, b in value.items() if p in theirs.get(name, {})}

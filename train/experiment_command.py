@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from glocal_env.latency import LATENCY_MODELS, LATENCY_UNITS
 from train.executors import EXECUTOR_NAMES
 from train.experiment import PRESETS, Report, preset, run_experiment, write_outputs
 
@@ -57,8 +58,13 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--initial-planner", default=None, metavar="NAME[:POPxGEN]",
                    help="planner of the initial plans with its budget, e.g. ga:500x5000 "
                         "(default: each grid planner with its budget, as for re-plans)")
-    p.add_argument("--planner-latency", nargs="+", type=float, default=None, metavar="SECONDS",
-                   help="simulated re-plan latency [s]; several values make a latency sweep (default: the simulator's, 10 s)")
+    p.add_argument("--latency-model", choices=LATENCY_MODELS, default=None,
+                   help="how a re-plan's cost in ticks is counted: fixed (--planner-latency seconds, default), "
+                        "work (ticks per unit of the planner's reported work: deterministic) or measured "
+                        "(ticks per second of planner wall time: not reproducible)")
+    p.add_argument("--planner-latency", nargs="+", type=float, default=None, metavar="VALUE",
+                   help="the latency model's parameter: fixed: re-plan latency [s]; work: ticks per work unit; "
+                        "measured: ticks per second; several values make a sweep (default: the simulator's)")
     p.add_argument("--mission", nargs="+", default=None, metavar="KEY=VALUE",
                    help="further MissionConfig fields for every mission, e.g. comm_loss_prob=0.1 reply_model=all")
     p.add_argument("--executor", default="process",
@@ -88,7 +94,14 @@ def parse_mission(items: Sequence[str] | None) -> dict[str, Any]:
     return out
 
 
-def format_report(report: Report) -> str:
+def describe_cost(value: float, latency_model: str = "fixed") -> str:
+    """A re-plan cost setting in words: ``10 s`` (fixed) or ``1e-04 ticks per work unit (work)``."""
+    if latency_model == "fixed":
+        return f"{value:g} s"
+    return f"{value:g} {LATENCY_UNITS[latency_model]} ({latency_model})"
+
+
+def format_report(report: Report, latency_model: str = "fixed") -> str:
     """The printed table: per cell and approach makespan median / mean / IQR [s] and re-plans,
     each approach's tests against the reference, local-repair rates and break-even latencies."""
     by_cell: dict[tuple, list[dict]] = {}
@@ -100,7 +113,7 @@ def format_report(report: Report) -> str:
     lines = []
     for (planner, latency, disturbance), summary in by_cell.items():
         kind = "" if disturbance == "full" else f", disturbances: {disturbance} (fail = count of each)"
-        lines.append(f"planner {planner}, re-plan latency {latency:g} s{kind}; makespan [s]")
+        lines.append(f"planner {planner}, re-plan latency {describe_cost(latency, latency_model)}{kind}; makespan [s]")
         lines.append(f"{'tasks':>5} {'robots':>6} {'fail':>4}  {'approach':<{width}} {'n':>3} "
                      f"{'median':>9} {'mean':>9} {'IQR':>8} {'planner':>7} {'local':>6}  tests vs planner-only")
         previous = None
@@ -120,14 +133,15 @@ def format_report(report: Report) -> str:
     for r in report.repair:
         if r["local_repairs"]:
             kind = "" if r["disturbance"] == "full" else f", {r['disturbance']}"
-            lines.append(f"local-repair success rate, {r['approach']} ({r['planner']}, {r['planner_latency_s']:g} s{kind}), "
+            lines.append(f"local-repair success rate, {r['approach']} ({r['planner']}, "
+                         f"{describe_cost(r['planner_latency_s'], latency_model)}{kind}), "
                          f"{r['n_tasks']} tasks: {100 * r['local_repair_rate']:.0f} % "
                          f"({r['local_repairs']} of {r['local_repairs'] + r['planner_calls']} failures; "
                          f"paper: {PAPER_REPAIR_RATE})")
     for r in report.sweep:
         be = r["break_even_latency"]
         lines.append(f"break-even latency, {r['approach']} ({r['planner']}), {r['n_tasks']} tasks, "
-                     f"{r['failures']} failures: " + ("never pays off in the sweep" if math.isnan(be) else f"{be:.1f} s"))
+                     f"{r['failures']} failures: " + ("never pays off in the sweep" if math.isnan(be) else describe_cost(be, latency_model)))
     return "\n".join(lines)
 
 
@@ -146,6 +160,7 @@ def run(args: argparse.Namespace) -> int:
         reps=args.reps, seed=args.seed,
         planners=tuple(args.planner) if args.planner else None,
         population=args.population, generations=args.generations,
+        latency_model=args.latency_model,
         planner_latencies_s=tuple(args.planner_latency) if args.planner_latency else None,
         mission={**parse_mission(args.mission),
                  **({"initial_planner": args.initial_planner} if args.initial_planner else {})} or None,
@@ -164,7 +179,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
     report = write_outputs(out, rows, config.approaches)
-    text = format_report(report)
+    text = format_report(report, config.latency_model)
     (out / "report.txt").write_text(text + "\n")
     print(text)
     print(f"\n{len(rows)} missions in {out}; this run took {time.perf_counter() - t0:.1f} s "

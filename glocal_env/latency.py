@@ -1,0 +1,105 @@
+"""Re-plan latency models: how many ticks the mission clock runs while the planner works.
+
+The paper's clock "is increased by 1 time unit every time all non broken down operative
+agents and the environment node have updated their state once"; it keeps ticking while
+the planner runs (every robot idles) and stops while robots negotiate. So a re-plan costs
+(planner running time) x (update rounds per second) ticks. A :class:`LatencyModel` turns
+one re-plan (its :class:`~planners.Plan`) into that number of ticks:
+
+``fixed`` (:class:`FixedLatency`, default)
+    ``ceil(planner_latency_s / tick_s)`` ticks whatever the problem (today's model; 10).
+``work`` (:class:`WorkLatency`)
+    ``ceil(ticks_per_work * plan.work)``: deterministic, proportional to the elementary
+    steps the planner reports for that call (``Plan.work``; for the GA route-gene
+    evaluations + selection draws, proportional to its CPU time,
+    ``benchmarks/bench_work.py``), so it grows with the unfinished tasks and the budget.
+    The unit is planner-specific (``Plan.work_unit``); a planner that reports no work
+    (``memetic``) is refused.
+``measured`` (:class:`MeasuredLatency`)
+    ``ceil(plan.seconds * ticks_per_second)``: the call's wall time on this machine.
+    Realistic, **not reproducible**: the same seed gives other missions on another machine,
+    under other load, or in another run.
+
+A model is a small frozen object with ``ticks(plan) -> int`` and ``reproducible``;
+:func:`latency_model` builds the configured one from a :class:`~glocal_env.config.MissionConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from glocal_env.config import MissionConfig
+    from planners import Plan
+
+LATENCY_MODELS = ("fixed", "work", "measured")
+#: the MissionConfig field holding each model's one parameter (what an experiment sweeps)
+LATENCY_PARAMETERS = {"fixed": "planner_latency_s", "work": "ticks_per_work", "measured": "ticks_per_second"}
+#: the unit of that parameter, for reports
+LATENCY_UNITS = {"fixed": "s", "work": "ticks per work unit", "measured": "ticks per second"}
+
+
+class LatencyModel(Protocol):
+    """Ticks one re-plan keeps the robots idle."""
+
+    reproducible: bool
+
+    def ticks(self, plan: Plan) -> int:
+        """Whole ticks (>= 0) between the re-plan request and the new plan's arrival."""
+        ...
+
+
+def _whole(x: float) -> int:
+    return max(0, math.ceil(x - 1e-9))
+
+
+@dataclass(frozen=True)
+class FixedLatency:
+    """The same number of ticks for every re-plan."""
+
+    n_ticks: int
+    reproducible: bool = True
+
+    def ticks(self, plan: Plan) -> int:
+        return self.n_ticks
+
+
+@dataclass(frozen=True)
+class WorkLatency:
+    """``ceil(ticks_per_work * plan.work)`` ticks (deterministic)."""
+
+    ticks_per_work: float
+    reproducible: bool = True
+
+    def ticks(self, plan: Plan) -> int:
+        if not plan.work_unit:
+            raise ValueError(f"latency_model: planner {plan.planner!r} reports no work count; "
+                             "use latency_model='fixed' or 'measured'")
+        return _whole(self.ticks_per_work * plan.work)
+
+
+@dataclass(frozen=True)
+class MeasuredLatency:
+    """``ceil(plan.seconds * ticks_per_second)`` ticks: the call's wall time (not reproducible)."""
+
+    ticks_per_second: float
+    reproducible: bool = False
+
+    def ticks(self, plan: Plan) -> int:
+        return _whole(self.ticks_per_second * plan.seconds)
+
+
+def latency_model(config: MissionConfig) -> LatencyModel:
+    """The model ``config.latency_model`` names, with its parameter from ``config`` (or that object itself)."""
+    name = config.latency_model
+    if not isinstance(name, str):
+        return name
+    if name == "fixed":
+        return FixedLatency(_whole(config.planner_latency_s / config.tick_s))
+    if name == "work":
+        return WorkLatency(float(config.ticks_per_work))
+    if name == "measured":
+        return MeasuredLatency(float(config.ticks_per_second))
+    raise ValueError(f"latency_model: expected one of {LATENCY_MODELS}, got {name!r}")
