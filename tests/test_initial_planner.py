@@ -52,7 +52,7 @@ def test_env_kwarg_and_simulate_flag(capsys):
             "--json"]
     assert main([*args, "--initial-planner", "ga:10x5"]) == 0
     got = json.loads(capsys.readouterr().out)
-    assert got["initial_makespan"] == pytest.approx(float(env.unwrapped.mission.initial.makespan_s))
+    assert got["initial_makespan_s"] == pytest.approx(float(env.unwrapped.mission.initial.makespan_s))
     assert main([*args, "--initial-planner", "nope"]) == 2
 
 

@@ -81,7 +81,7 @@ def test_simulate_and_experiment_accept_every_model(tmp_path, capsys):
     for extra in ([], ["--latency-model", "work", "--ticks-per-work", "0.5"],
                   ["--latency-model", "measured", "--ticks-per-second", "1e6"]):
         assert main([*base, *extra]) == 0
-        got[tuple(extra[:2])] = json.loads(capsys.readouterr().out)["makespan"]
+        got[tuple(extra[:2])] = json.loads(capsys.readouterr().out)["makespan_s"]
     assert len(set(got.values())) == 3
     for model, values in (("work", ["0", "0.5"]), ("measured", ["50"])):
         out = tmp_path / model

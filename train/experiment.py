@@ -73,7 +73,7 @@ class ExperimentConfig:
             ``measured`` (:mod:`glocal_env.latency`); one per output directory.
         planner_latencies_s: the swept values of that model's parameter (``fixed``: latency [s];
             ``work``: ticks per work unit; ``measured``: ticks per second of planner wall time;
-            the ``planner_latency`` column); ``None``: the simulator's default only.
+            the ``planner_latency_s`` column, which so holds ticks per work unit or per second for those models); ``None``: the simulator's default only.
         mission: further ``MissionConfig`` fields, the same for every mission (e.g. ``comm_loss_prob``,
             or ``initial_planner="ga:500x5000"``: the initial plans' planner and budget, stored
             as a spec string; by default each grid planner makes its own initial plans).
