@@ -285,7 +285,10 @@ def test_own_policy_joins_the_grid_by_name(tmp_path):
                              policies={"stubborn": _Stubborn})
     mine, ref = [_strip([r])[0] for r in rows if r["approach"] == "stubborn"], [
         _strip([r])[0] for r in rows if r["approach"] == "planner-only"]
-    assert [r | {"approach": "x"} for r in mine] == [r | {"approach": "x"} for r in ref]
+    # always declining plays planner-only's missions; planner-only holds no rounds (it never negotiates)
+    same = {"approach": "x", "rounds": 0, "rounds_failed": 0}
+    assert [r | same for r in mine] == [r | same for r in ref]
+    assert all(r["rounds"] == r["planner_calls"] for r in mine) and all(r["rounds"] == 0 for r in ref)
 
 
 def test_cli_errors_are_clear(tmp_path, capsys):

@@ -4,15 +4,24 @@ Grid: approaches x planners x planner latencies x ``n_tasks`` x ``n_agents`` x f
 repetitions. Each mission is one ``glocal_v0`` episode played by a policy from the
 registry (:func:`policies.make_policy`), giving one row of ``results.csv``.
 
+Problem instances (``instances``). The paper's Sect. VII-a: "each setting has 3
+different problem instances varying in the number of tasks", 30 repetitions each: one
+fixed scenario per task count, repetitions varying only the random draws. ``"fixed"``
+does that: one scenario per (n_tasks, n_agents), drawn from the base seed
+(:func:`instance_seed`) or read from files (``scenario_files`` / ``ectsp_dirs``, one
+per task count); ``"per-rep"`` draws a new scenario for every repetition (the spread
+between repetitions then includes the spread between scenarios). A repetition is never
+a problem instance.
+
 Common random numbers: the mission seed depends only on ``(seed, n_tasks, n_agents,
 rep)`` (:func:`mission_seed`), never on the approach, the failure count, the latency or
-the worker. The env derives the scenario, the initial plan and the failure stream from
-it, so every approach and failure count of one repetition starts from the same
-scenario and initial plan and sees the same failure draws: comparisons are paired.
-This also treats a repetition as one *problem instance* across failure counts, as the
-paper's "problem instance 1-3" do. All missions of one (planner, n_tasks, n_agents,
-rep) run as one :class:`Job` in one process, one after another, so the simulator's
-in-process cache computes that instance's initial plan once.
+the worker. The env derives the initial plan, the failure stream and the replies (and,
+with ``per-rep``, the scenario) from it, so every approach, failure count and latency
+of one repetition starts from the same scenario and initial plan and sees the same
+failure draws: comparisons are paired by repetition. All missions of one (planner,
+n_tasks, n_agents, rep) run as one :class:`Job` in one process, one after another, so
+the simulator's in-process caches compute that repetition's initial plan (and any
+re-plan of an identical state) once.
 
 Resume: rows are appended (whole lines, flushed) as jobs finish; a rerun with the same
 output directory skips the missions already in ``results.csv`` (keyed by
@@ -74,6 +83,12 @@ class ExperimentConfig:
         planner_latencies_s: the swept values of that model's parameter (``fixed``: latency [s];
             ``work``: ticks per work unit; ``measured``: ticks per second of planner wall time;
             the ``planner_latency_s`` column, which so holds ticks per work unit or per second for those models); ``None``: the simulator's default only.
+        instances: ``"fixed"`` (one scenario per (n_tasks, n_agents), the paper's design) or
+            ``"per-rep"`` (a new scenario per repetition); ``None`` (default): ``"fixed"`` when
+            scenario files are given, else ``"per-rep"``. See the module docstring.
+        scenario_files, ectsp_dirs: fixed instances read from glocal scenario JSON files or
+            the authors' ECTSP folders, one per task count; they replace the ``n_tasks`` x
+            ``n_agents`` grid by their own sizes.
         mission: further ``MissionConfig`` fields, the same for every mission (e.g. ``comm_loss_prob``,
             or ``initial_planner="ga:500x5000"``: the initial plans' planner and budget, stored
             as a spec string; by default each grid planner makes its own initial plans).
@@ -92,6 +107,9 @@ class ExperimentConfig:
     budgets: Mapping[str, tuple[int | None, int | None]] = field(default_factory=dict)
     latency_model: str = "fixed"
     planner_latencies_s: tuple[float, ...] | None = None
+    instances: str | None = None
+    scenario_files: tuple[str, ...] = ()
+    ectsp_dirs: tuple[str, ...] = ()
     mission: Mapping[str, Any] = field(default_factory=dict)
     disturbances: tuple[str, ...] = ("full",)
 
@@ -133,6 +151,23 @@ class ExperimentConfig:
             if not lat or min(lat) < 0 or not np.isfinite(lat).all():
                 raise ValueError(f"planner_latencies_s: expected finite values >= 0, got {self.planner_latencies_s!r}")
             object.__setattr__(self, "planner_latencies_s", tuple(sorted(set(lat))))
+        for name in ("scenario_files", "ectsp_dirs"):
+            object.__setattr__(self, name, tuple(str(x) for x in _as_tuple(getattr(self, name), (str, Path), name)))
+        files = self.scenario_files or self.ectsp_dirs
+        if self.instances is None:
+            object.__setattr__(self, "instances", "fixed" if files else "per-rep")
+        if self.instances not in INSTANCE_MODES:
+            raise ValueError(f"instances: expected one of {INSTANCE_MODES}, got {self.instances!r}")
+        if files and self.instances != "fixed":
+            raise ValueError("instances: scenario files are fixed instances; use instances='fixed'")
+        if files:
+            sizes = [(sc.n_tasks, sc.n_agents) for sc in self.file_scenarios()]
+            if len(set(sizes)) != len(sizes):
+                raise ValueError(f"scenario_files: expected one file per task count, got sizes {sizes}")
+            object.__setattr__(self, "n_tasks", tuple(sorted({n for n, _ in sizes})))
+            object.__setattr__(self, "n_agents", tuple(sorted({m for _, m in sizes})))
+            if max(self.failures) >= min(self.n_agents):
+                raise ValueError(f"failures: {max(self.failures)} failures leave no robot of {min(self.n_agents)}")
         if not isinstance(self.mission, Mapping):
             raise TypeError(f"mission: expected a mapping of MissionConfig fields, got {type(self.mission).__name__}")
         clash = set(self.mission) & {"n_tasks", "n_agents", "n_failures", "planner", "latency_model", "scenario",
@@ -161,6 +196,35 @@ class ExperimentConfig:
     def with_(self, **changes: Any) -> ExperimentConfig:
         return replace(self, **changes)
 
+    def file_scenarios(self) -> list[Any]:
+        """The scenarios of ``scenario_files`` then ``ectsp_dirs`` (read once per process)."""
+        return [_load_instance(kind, path) for kind, paths in (("json", self.scenario_files),
+                                                               ("ectsp", self.ectsp_dirs)) for path in paths]
+
+    def instance_sizes(self) -> list[tuple[int, int]]:
+        """The (n_tasks, n_agents) pairs of the grid, largest first: the files' sizes or the product."""
+        if self.scenario_files or self.ectsp_dirs:
+            pairs = [(sc.n_tasks, sc.n_agents) for sc in self.file_scenarios()]
+        else:
+            pairs = [(n, m) for n in self.n_tasks for m in self.n_agents]
+        return sorted(pairs, key=lambda p: (-p[0], p[1]))
+
+    def instance_scenario(self, n_tasks: int, n_agents: int) -> Any:
+        """The fixed scenario of (n_tasks, n_agents); ``None`` with ``instances="per-rep"``."""
+        if self.instances != "fixed":
+            return None
+        for sc in self.file_scenarios():
+            if (sc.n_tasks, sc.n_agents) == (n_tasks, n_agents):
+                return sc
+        from glocal_env.config import MissionConfig
+        from glocal_env.scenario import generate_scenario
+
+        cfg = MissionConfig.from_kwargs(**{k: v for k, v in self.mission.items() if k != "initial_planner"},
+                                        n_tasks=n_tasks, n_agents=n_agents, n_failures=max(self.failures))
+        rng = np.random.default_rng(instance_seed(self.seed, n_tasks, n_agents))
+        return generate_scenario(n_tasks, n_agents, cfg.n_capabilities, seed=rng,
+                                 min_holders=cfg.holders_per_capability, precedence_pairs=cfg.precedence_pairs)
+
     def budget(self, planner: str) -> tuple[int | None, int | None]:
         """(population, generations) of ``planner``; ``None``: the planner's default."""
         return self.budgets.get(planner, (None, None))
@@ -183,8 +247,15 @@ class ExperimentConfig:
 
     def settings(self) -> dict[str, Any]:
         """What must match for a resumed run to reuse old rows (everything not in :data:`KEY`)."""
-        return {"seed": int(self.seed), "budgets": {p: list(self.budget(p)) for p in self.planners},
-                "mission": {k: _jsonable(v) for k, v in self.mission.items()}, "latency_model": self.latency_model}
+        out = {"seed": int(self.seed), "budgets": {p: list(self.budget(p)) for p in self.planners},
+               "mission": {k: _jsonable(v) for k, v in self.mission.items()}, "latency_model": self.latency_model,
+               "instances": self.instances}
+        if self.scenario_files or self.ectsp_dirs:
+            from glocal_env.mission import scenario_digest
+
+            out["instance_digests"] = {f"{sc.n_tasks}x{sc.n_agents}": scenario_digest(sc)
+                                       for sc in self.file_scenarios()}
+        return out
 
 
 
@@ -235,9 +306,9 @@ PRESETS: dict[str, dict[str, Any]] = {
     # the README's main job (~1 min on 2 cores): the paper's grid, GA 200 x 2000 (~8x cheaper), 20 repetitions
     "quick": dict(n_tasks=(50, 100, 150), n_agents=(10,), failures=(0, 1, 2, 3), reps=20,
                   planners=("ga",), budgets={"ga": (200, 2000)}),
-    # Section VII exactly: 3 instances x 4 failure counts x 30 repetitions, GA 500 x 5000
+    # Section VII's design: 3 fixed problem instances x 4 failure counts x 30 repetitions, GA 500 x 5000
     "paper": dict(n_tasks=(50, 100, 150), n_agents=(10,), failures=(0, 1, 2, 3), reps=30,
-                  planners=("ga",), budgets={"ga": (500, 5000)}),
+                  planners=("ga",), budgets={"ga": (500, 5000)}, instances="fixed"),
 }
 
 
@@ -257,6 +328,26 @@ def preset(name: str, *, population: int | None = None, generations: int | None 
         pop, gen = budgets.get(planner, (None, None))
         budgets[planner] = (pop if population is None else population, gen if generations is None else generations)
     return ExperimentConfig(**values, budgets=budgets)
+
+
+INSTANCE_MODES = ("fixed", "per-rep")
+
+
+def instance_seed(base: int, n_tasks: int, n_agents: int) -> np.random.SeedSequence:
+    """The seed of the fixed scenario of (n_tasks, n_agents): never one of :func:`mission_seed`'s streams."""
+    return np.random.SeedSequence(base, spawn_key=(n_tasks, n_agents))
+
+
+_INSTANCE_CACHE: dict[tuple[str, str], Any] = {}
+
+
+def _load_instance(kind: str, path: str) -> Any:
+    key = (kind, str(Path(path).resolve()))
+    if key not in _INSTANCE_CACHE:
+        from glocal_env.scenario_io import load_scenario, read_ectsp
+
+        _INSTANCE_CACHE[key] = load_scenario(path) if kind == "json" else read_ectsp(path)
+    return _INSTANCE_CACHE[key]
 
 
 def mission_seed(base: int, n_tasks: int, n_agents: int, rep: int) -> int:
@@ -289,6 +380,7 @@ class Job:
     mission: Mapping[str, Any] = field(default_factory=dict)
     factories: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
     latency_model: str = "fixed"
+    scenario: Any = None
 
     def keys(self) -> list[tuple]:
         """The :data:`KEY` of each mission."""
@@ -309,8 +401,9 @@ def run_job(job: Job) -> list[Row]:
     for env_key, missions in _by_env(job.missions).items():
         failures, latency_s, disturbance = env_key
         mission = {**job.mission, **disturbance_fields(disturbance, failures, job.mission.get("disturbances"))}
+        instance = {} if job.scenario is None else {"scenario": job.scenario}
         env = glocal_env.parallel_env(n_tasks=job.n_tasks, n_agents=job.n_agents, planner=planner,
-                                      latency_model=job.latency_model,
+                                      latency_model=job.latency_model, **instance,
                                       **{LATENCY_PARAMETERS[job.latency_model]: latency_s}, **mission)
         env.reset(seed=job.seed)  # the initial plan is computed (or found in the cache) here, untimed
         for approach in missions:
@@ -349,16 +442,16 @@ def plan_jobs(config: ExperimentConfig, done: Iterable[tuple] = (),
     every = tuple((a, f, lat, d) for d in config.disturbances for f in config.failures for lat in config.latencies_s()
                   for a in config.approaches)
     jobs = []
+    scenarios = {size: config.instance_scenario(*size) for size in config.instance_sizes()}
     for planner in config.planners:
-        for n_tasks in sorted(config.n_tasks, reverse=True):
-            for n_agents in config.n_agents:
-                for rep in range(config.reps):
-                    job = Job(planner, n_tasks, n_agents, rep, mission_seed(config.seed, n_tasks, n_agents, rep),
-                              every, *config.budget(planner), config.mission, dict(factories or {}),
-                              latency_model=config.latency_model)
-                    missions = tuple(m for m, k in zip(every, job.keys()) if k not in done)
-                    if missions:
-                        jobs.append(replace(job, missions=missions))
+        for (n_tasks, n_agents), scenario in scenarios.items():
+            for rep in range(config.reps):
+                job = Job(planner, n_tasks, n_agents, rep, mission_seed(config.seed, n_tasks, n_agents, rep),
+                          every, *config.budget(planner), config.mission, dict(factories or {}),
+                          latency_model=config.latency_model, scenario=scenario)
+                missions = tuple(m for m, k in zip(every, job.keys()) if k not in done)
+                if missions:
+                    jobs.append(replace(job, missions=missions))
     return jobs
 
 
@@ -455,6 +548,7 @@ def check_settings(out_dir: Path, config: ExperimentConfig) -> None:
     if path.exists() and (Path(out_dir) / RESULTS_FILE).exists():
         theirs = json.loads(path.read_text())
         theirs.setdefault("latency_model", "fixed")  # directories from before the latency models
+        theirs.setdefault("instances", "per-rep")  # ... and before fixed instances
         for name, value in mine.items():
             if name == "budgets":  # planners new to this directory may bring any budget
                 value = {p: b for p, b in value.items() if p in theirs.get(name, {})}

@@ -22,7 +22,7 @@ from typing import Any
 
 from glocal_env.latency import LATENCY_MODELS, LATENCY_UNITS
 from train.executors import EXECUTOR_NAMES
-from train.experiment import PRESETS, Report, preset, run_experiment, write_outputs
+from train.experiment import INSTANCE_MODES, PRESETS, Report, preset, run_experiment, write_outputs
 
 PAPER_REPAIR_RATE = "67-88 %"
 
@@ -65,6 +65,14 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--planner-latency", nargs="+", type=float, default=None, metavar="VALUE",
                    help="the latency model's parameter: fixed: re-plan latency [s]; work: ticks per work unit; "
                         "measured: ticks per second; several values make a sweep (default: the simulator's)")
+    p.add_argument("--instances", choices=INSTANCE_MODES, default=None,
+                   help="fixed: one scenario per task count, repetitions vary only the random draws (the paper's "
+                        "design; the paper preset's); per-rep: a new scenario per repetition (default, except "
+                        "the paper preset and with --scenario/--ectsp)")
+    p.add_argument("--scenario", nargs="+", type=Path, default=None, metavar="FILE",
+                   help="fixed instances from glocal scenario JSON files, one per task count (replace --tasks/--agents)")
+    p.add_argument("--ectsp", nargs="+", type=Path, default=None, metavar="DIR",
+                   help="fixed instances from the authors' ECTSP folders, one per task count (replace --tasks/--agents)")
     p.add_argument("--mission", nargs="+", default=None, metavar="KEY=VALUE",
                    help="further MissionConfig fields for every mission, e.g. comm_loss_prob=0.1 reply_model=all")
     p.add_argument("--executor", default="process",
@@ -161,6 +169,9 @@ def run(args: argparse.Namespace) -> int:
         planners=tuple(args.planner) if args.planner else None,
         population=args.population, generations=args.generations,
         latency_model=args.latency_model,
+        instances=args.instances,
+        scenario_files=tuple(map(str, args.scenario)) if args.scenario else None,
+        ectsp_dirs=tuple(map(str, args.ectsp)) if args.ectsp else None,
         planner_latencies_s=tuple(args.planner_latency) if args.planner_latency else None,
         mission={**parse_mission(args.mission),
                  **({"initial_planner": args.initial_planner} if args.initial_planner else {})} or None,
