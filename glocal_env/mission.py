@@ -54,7 +54,8 @@ failure) and the broadcast losses, so that, e.g., changing the planner leaves th
 failure draws unchanged; a sixth child holds one stream per further disturbance spec
 (:class:`~glocal_env.disturbances.Schedule`). Initial plans are cached in-process (LRU) by
 scenario content, the initial plan's planner config (``MissionConfig.initial_plan_planner``)
-and planner seed, so approaches compared on one mission seed share it.
+and planner seed, so approaches compared on one mission seed share it; re-plans likewise
+by the planning state's content, config and seed (:func:`replan`).
 """
 
 from __future__ import annotations
@@ -106,6 +107,32 @@ def initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int,
     _PLAN_CACHE[key] = value
     while len(_PLAN_CACHE) > _CACHE_SIZE:
         _PLAN_CACHE.popitem(last=False)
+    return value
+
+
+_REPLAN_CACHE: OrderedDict[tuple, Plan] = OrderedDict()
+_REPLAN_CACHE_SIZE = 64
+
+
+def replan(state: PlanningState, planner: PlannerConfig, seed: int, scenario_key: str) -> Plan:
+    """``plan(state, planner, seed=seed)``, cached in-process by the state's content.
+
+    Planners are deterministic functions of (state, config, seed) without a time limit, so
+    missions that reach an identical re-planning state with the same seed (the first
+    failure of one repetition under every failure count and latency, say) share the
+    call. ``scenario_key`` is the scenario's :func:`scenario_digest`. Not used for
+    time-limited planners nor by the ``measured`` latency model (each call is timed).
+    """
+    key = (scenario_key, planner, int(seed), state.task_ids.tobytes(), state.agent_position_m.tobytes(),
+           state.agent_ready_s.tobytes(), state.agent_alive.tobytes())
+    hit = _REPLAN_CACHE.get(key)
+    if hit is not None:
+        _REPLAN_CACHE.move_to_end(key)
+        return hit
+    value = plan(state, planner, seed=int(seed))
+    _REPLAN_CACHE[key] = value
+    while len(_REPLAN_CACHE) > _REPLAN_CACHE_SIZE:
+        _REPLAN_CACHE.popitem(last=False)
     return value
 
 
@@ -455,7 +482,11 @@ class Mission:
         origin = f["time_s"] + (cfg.tick_s * self._latency.n_ticks if known else 0.0)
         ready = np.maximum(np.nan_to_num(st.agent_stopped_until_s - origin, nan=0.0), 0.0)  # stopped robots
         state = PlanningState(self.planning_scenario(), task_ids, st.agent_position_m, ready, st.agent_alive)
-        new_plan = plan(state, cfg.planner, seed=int(self._replan_rng.integers(2**63)))
+        seed = int(self._replan_rng.integers(2**63))
+        if cfg.planner.time_limit_s is None and getattr(self._latency, "reproducible", False):
+            new_plan = replan(state, cfg.planner, seed, scenario_digest(state.scenario))
+        else:
+            new_plan = plan(state, cfg.planner, seed=seed)
         arrival = f["time_s"] + cfg.tick_s * self._latency.ticks(new_plan)
         st.waiting_for_plan_until_s = arrival
         st.events.append((f["time_s"], "replan_request", {"tasks": int(task_ids.size), "arrival_s": arrival}))

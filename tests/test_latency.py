@@ -94,3 +94,17 @@ def test_simulate_and_experiment_accept_every_model(tmp_path, capsys):
     # a directory of one model refuses another
     assert main(["experiment", "--preset", "smoke", "--executor", "serial", "--no-progress", "--reps", "1",
                  "--planner-latency", "0", "--out", str(tmp_path / "work")]) == 2
+
+
+def test_replan_cache_is_transparent():
+    from glocal_env import mission as mission_mod
+
+    cfg = MissionConfig(n_tasks=20, n_agents=4, n_failures=2, planner=GA)
+    mission_mod._REPLAN_CACHE.clear()
+    first = Mission(cfg, 9, negotiate=False)
+    assert len(mission_mod._REPLAN_CACHE) == 2
+    shared = Mission(cfg.with_(n_failures=1), 9, negotiate=False)  # its one re-plan is the first one above
+    assert len(mission_mod._REPLAN_CACHE) == 2
+    mission_mod._REPLAN_CACHE.clear()
+    assert Mission(cfg, 9, negotiate=False).result() == first.result()
+    assert Mission(cfg.with_(n_failures=1), 9, negotiate=False).result() == shared.result()

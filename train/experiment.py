@@ -300,12 +300,20 @@ def _jsonable(v: Any) -> Any:
     return v if isinstance(v, (str, int, float, bool, type(None))) else repr(v)
 
 
+REGIME_COSTS = (0.0, 10.0, 100.0, 300.0, 1000.0, 2000.0, 4000.0, 8000.0, 16000.0, 32000.0)
+"""The regime preset's re-plan costs [ticks] (fixed latency model)."""
+
 PRESETS: dict[str, dict[str, Any]] = {
     # a few seconds: used by the tests
     "smoke": dict(n_tasks=(8,), n_agents=(4,), failures=(0, 1, 2), reps=2, planners=("greedy",)),
     # the README's main job (~1 min on 2 cores): the paper's grid, GA 200 x 2000 (~8x cheaper), 20 repetitions
     "quick": dict(n_tasks=(50, 100, 150), n_agents=(10,), failures=(0, 1, 2, 3), reps=20,
                   planners=("ga",), budgets={"ga": (200, 2000)}),
+    # the regime map (train.regime): re-plan cost [ticks] x the paper's 9 cells with failures, 30 paired
+    # repetitions on fixed instances, the paper's GA; costs are a geometric-ish grid chosen before any run
+    "regime": dict(approaches=("glocal", "minmax-auction", "planner-only"), n_tasks=(50, 100, 150),
+                   n_agents=(10,), failures=(1, 2, 3), reps=30, planners=("ga",), budgets={"ga": (500, 5000)},
+                   instances="fixed", planner_latencies_s=REGIME_COSTS),
     # Section VII's design: 3 fixed problem instances x 4 failure counts x 30 repetitions, GA 500 x 5000
     "paper": dict(n_tasks=(50, 100, 150), n_agents=(10,), failures=(0, 1, 2, 3), reps=30,
                   planners=("ga",), budgets={"ga": (500, 5000)}, instances="fixed"),
@@ -632,6 +640,8 @@ class Report:
     repair: list[Row]
     sweep: list[Row]
     files: list[Path]
+    regime_claims: list[Row] = field(default_factory=list)
+    regime_break_even: list[Row] = field(default_factory=list)
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
@@ -649,8 +659,10 @@ def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence
     """``summary.csv``, ``table1.csv`` (failures >= 1), ``repair.csv`` and the figures in ``out_dir``.
 
     Figures 4-6 are drawn per (planner, latency, disturbance) (file suffix
-    ``_<planner>_<latency>s`` / ``_<disturbance>`` when the grid has several); with several latencies also ``latency_sweep.png`` and
-    ``latency_sweep.csv`` (break-even latency per cell).
+    ``_<planner>_<latency>s`` / ``_<disturbance>`` when the grid has several); with several
+    latencies also ``latency_sweep.png`` and ``latency_sweep.csv`` (break-even latency per
+    cell) and the regime map (:mod:`train.regime`: ``regime.png``, ``regime.csv``,
+    ``regime_break_even.csv``, ``regime_claims.csv``).
     """
     from train import figures, stats
 
@@ -682,4 +694,11 @@ def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence
         sweep = stats.latency_sweep([c for c in comparison if c["failures"] >= 1])
         files.append(write_csv(out / "latency_sweep.csv", sweep))
         files.append(figures.latency_sweep(comparison, out / "latency_sweep.png"))
-    return Report(summary, comparison, repair, sweep, files)
+    claims: list[Row] = []
+    breaks: list[Row] = []
+    if sweep:
+        from train.regime import write_regime
+
+        claims, breaks, regime_files = write_regime(out, rows, approaches, reference)
+        files += regime_files
+    return Report(summary, comparison, repair, sweep, files, claims, breaks)

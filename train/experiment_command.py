@@ -146,11 +146,42 @@ def format_report(report: Report, latency_model: str = "fixed") -> str:
                          f"{r['n_tasks']} tasks: {100 * r['local_repair_rate']:.0f} % "
                          f"({r['local_repairs']} of {r['local_repairs'] + r['planner_calls']} failures; "
                          f"paper: {PAPER_REPAIR_RATE})")
-    for r in report.sweep:
+    for r in report.sweep if not report.regime_break_even else ():  # the regime lines give it with intervals
         be = r["break_even_latency"]
         lines.append(f"break-even latency, {r['approach']} ({r['planner']}), {r['n_tasks']} tasks, "
                      f"{r['failures']} failures: " + ("never pays off in the sweep" if math.isnan(be) else describe_cost(be, latency_model)))
+    lines += _regime_lines(report, latency_model)
     return "\n".join(lines)
+
+
+def _regime_lines(report: Report, latency_model: str) -> list[str]:
+    """The regime map's thresholds (train.regime) in words."""
+    def cost(x: float) -> str:
+        return describe_cost(x, latency_model)
+
+    lines = []
+    for c in report.regime_claims:
+        who = f"{c['approach']} vs {c['reference']} ({c['planner']}, {c['cells']} cells)"
+        if math.isinf(c["paper_claim_from_cost"]):
+            lines.append(f"regime, {who}: the paper's claim (shorter, rank-sum p < 0.05 in every cell) never holds "
+                         f"throughout the top of the sweep")
+        else:
+            lines.append(f"regime, {who}: the paper's claim holds in every cell from {cost(c['paper_claim_from_cost'])} "
+                         f"(95 % bootstrap interval {cost(c['paper_claim_low'])} - {cost(c['paper_claim_high'])})")
+        if math.isinf(c["reverse_claim_to_cost"]):
+            lines.append(f"regime, {who}: the reverse claim ({c['reference']} shorter, p < 0.05 in every cell) "
+                         f"does not hold at the lowest cost")
+        else:
+            lines.append(f"regime, {who}: the reverse claim holds in every cell up to "
+                         f"{cost(c['reverse_claim_to_cost'])} (95 % bootstrap interval "
+                         f"{cost(c['reverse_claim_low'])} - {cost(c['reverse_claim_high'])})")
+        lines.append(f"  cells where the paper's claim holds, per cost: {c['paper_cells_per_cost']}")
+        lines.append(f"  cells where the reverse claim holds, per cost: {c['reverse_cells_per_cost']}")
+    for b in report.regime_break_even:
+        lines.append(f"break-even cost, {b['approach']}, {b['n_tasks']} tasks, {b['failures']} failures: "
+                     f"{cost(b['break_even_cost'])} (95 % interval {cost(b['break_even_low'])} - "
+                     f"{cost(b['break_even_high'])}; inf: not within the sweep)")
+    return lines
 
 
 def _interrupt(signum: int, frame: Any) -> None:
