@@ -253,6 +253,9 @@ class MissionConfig:
             _check_float("reward_scale_s", self.reward_scale_s, 0.0, strict=True)
         if self.replan not in REPLAN_MODES:
             raise ValueError(f"replan: expected one of {REPLAN_MODES}, got {self.replan!r}")
+        if self.replan == "background" and self.latency_model != "fixed":
+            raise ValueError(f"latency_model: replan='background' charges a fixed planner_latency_s (its plan is "
+                             f"computed at arrival); got latency_model={self.latency_model!r}")
         if self.scenario is not None:
             for i, spec in enumerate(self.disturbances):
                 try:
