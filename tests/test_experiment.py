@@ -120,7 +120,7 @@ def test_bad_config_names_the_field(changes, match):
 
 
 def test_unknown_preset_and_executor():
-    with pytest.raises(ValueError, match="preset: unknown preset 'huge'.*smoke, quick, paper"):
+    with pytest.raises(ValueError, match="preset: unknown preset 'huge'.*smoke, quick, regime, paper"):
         ex.preset("huge")
     with pytest.raises(ValueError, match="executor: unknown executor 'threads'"):
         make_executor("threads")

@@ -444,16 +444,17 @@ def plan_jobs(config: ExperimentConfig, done: Iterable[tuple] = (),
               factories: Mapping[str, Callable[..., Any]] | None = None) -> list[Job]:
     """The jobs of ``config`` minus the missions whose :func:`key_of` is in ``done``.
 
-    Largest instances first, so that a pool of workers ends evenly.
+    Repetition by repetition, largest instances first within one: a pool of workers ends
+    evenly, and an interrupted run holds whole repetitions of every cell.
     """
     done = set(done)
     every = tuple((a, f, lat, d) for d in config.disturbances for f in config.failures for lat in config.latencies_s()
                   for a in config.approaches)
     jobs = []
     scenarios = {size: config.instance_scenario(*size) for size in config.instance_sizes()}
-    for planner in config.planners:
-        for (n_tasks, n_agents), scenario in scenarios.items():
-            for rep in range(config.reps):
+    for rep in range(config.reps):
+        for planner in config.planners:
+            for (n_tasks, n_agents), scenario in scenarios.items():
                 job = Job(planner, n_tasks, n_agents, rep, mission_seed(config.seed, n_tasks, n_agents, rep),
                           every, *config.budget(planner), config.mission, dict(factories or {}),
                           latency_model=config.latency_model, scenario=scenario)
