@@ -190,8 +190,8 @@ def heat_map(table: Sequence[Row], approaches: Sequence[str], reference: str, pa
     failures = sorted({int(r["failures"]) for r in table})
     costs = sorted({float(r[COST]) for r in table})
     sizes = sorted({(int(r["n_tasks"]), int(r["n_agents"])) for r in table})
-    fig, axes = plt.subplots(max(len(mine), 1), max(len(failures), 1), squeeze=False,
-                             figsize=(1.0 + 0.75 * len(costs) * len(failures), 0.6 + 1.1 * len(sizes) * len(mine)))
+    fig, axes = plt.subplots(max(len(mine), 1), max(len(failures), 1), squeeze=False, layout="constrained",
+                             figsize=(2.0 + 0.55 * len(costs) * len(failures), 0.8 + (1.3 + 0.45 * len(sizes)) * len(mine)))
     image = None
     for i, approach in enumerate(mine):
         for j, f in enumerate(failures):
@@ -206,7 +206,7 @@ def heat_map(table: Sequence[Row], approaches: Sequence[str], reference: str, pa
                         continue
                     grid[y, x] = r["a12"]
                     marks = ("*" if r["ranksum_p"] < ALPHA else "") + ("+" if r["signed_rank_p"] < ALPHA else "")
-                    ax.text(x, y, f"{r['a12']:.2f}\n{marks}", ha="center", va="center", fontsize=6.5,
+                    ax.text(x, y, f"{r['a12']:.2f}\n{marks}", ha="center", va="center", fontsize=6,
                             color="white" if abs(r["a12"] - 0.5) > 0.35 else "black")
             image = ax.imshow(grid, cmap="RdBu", vmin=0.0, vmax=1.0, aspect="auto", origin="lower")
             ax.set_xticks(range(len(costs)), [f"{c:g}" for c in costs], rotation=60, fontsize=7)
