@@ -72,6 +72,18 @@ def test_a_cost_sweep_writes_the_regime_files(tmp_path):
     assert "regime, glocal vs planner-only" in text and "break-even cost, minmax-auction" in text
 
 
+def test_report_only_runs_nothing(tmp_path, capsys):
+    from glocal_env.cli import main
+
+    argv = ["experiment", "--preset", "smoke", "--executor", "serial", "--no-progress", "--failures", "1",
+            "--planner-latency", "0", "1000", "--out", str(tmp_path)]
+    assert main([*argv, "--reps", "1"]) == 0
+    n = len(ex.read_results(tmp_path / ex.RESULTS_FILE))
+    assert main([*argv, "--reps", "2", "--report-only"]) == 0  # two asked for, nothing run
+    assert len(ex.read_results(tmp_path / ex.RESULTS_FILE)) == n
+    assert (tmp_path / "regime.csv").is_file() and "regime, glocal" in capsys.readouterr().out
+
+
 def test_regime_preset():
     cfg = ex.preset("regime")
     assert cfg.instances == "fixed" and cfg.reps == 30 and cfg.failures == (1, 2, 3)

@@ -22,7 +22,20 @@ from typing import Any
 
 from glocal_env.latency import LATENCY_MODELS, LATENCY_UNITS
 from train.executors import EXECUTOR_NAMES
-from train.experiment import INSTANCE_MODES, PRESETS, Report, preset, run_experiment, write_outputs
+from train.experiment import (
+    INSTANCE_MODES,
+    PRESETS,
+    RESULTS_FILE,
+    Report,
+    check_settings,
+    grid_keys,
+    key_of,
+    preset,
+    read_results,
+    run_experiment,
+    sort_rows,
+    write_outputs,
+)
 
 PAPER_REPAIR_RATE = "67-88 %"
 
@@ -81,6 +94,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default $RAY_ADDRESS, else a local Ray)")
     p.add_argument("--out", type=Path, default=None, help="output directory (default results/<preset>)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--report-only", action="store_true",
+                   help="run no mission: write the tables and figures from the rows already in --out "
+                        "(e.g. of an interrupted run; the regime map keeps the repetitions every cost finished)")
     p.set_defaults(func=run)
 
 
@@ -211,9 +227,14 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     previous = signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the workers too, like Ctrl-C
     try:
-        rows = run_experiment(config, out, executor=args.executor, workers=args.workers,
-                              ray_address=args.ray_address, progress=not args.no_progress,
-                              policies=getattr(args, "policies", None))
+        if args.report_only:  # the outputs of what an interrupted run finished
+            check_settings(out, config)
+            wanted = grid_keys(config)
+            rows = sort_rows([r for r in read_results(out / RESULTS_FILE) if key_of(r) in wanted], config.approaches)
+        else:
+            rows = run_experiment(config, out, executor=args.executor, workers=args.workers,
+                                  ray_address=args.ray_address, progress=not args.no_progress,
+                                  policies=getattr(args, "policies", None))
     except KeyboardInterrupt:
         print(f"\ninterrupted: finished missions are in {out / 'results.csv'}; rerun the same command to resume",
               file=sys.stderr)
