@@ -50,7 +50,8 @@ COST = "planner_latency_s"
 
 
 def paired_matrices(rows: Sequence[Row], approach: str, reference: str) -> dict[tuple, tuple[np.ndarray, ...]]:
-    """Per (planner, n_tasks, n_agents, failures): (costs (C,), approach (R, C), reference (R, C)) makespans.
+    """Per (planner, disturbance, n_tasks, n_agents, failures): (costs (C,), approach (R, C), reference (R, C))
+    makespans.
 
     Only repetitions that both approaches ran at every cost are kept.
     """
@@ -58,7 +59,7 @@ def paired_matrices(rows: Sequence[Row], approach: str, reference: str) -> dict[
     for r in rows:
         if int(r["failures"]) < 1 or r["approach"] not in (approach, reference):
             continue
-        cell = (r["planner"], int(r["n_tasks"]), int(r["n_agents"]), int(r["failures"]))
+        cell = (r["planner"], r.get("disturbance", "full"), int(r["n_tasks"]), int(r["n_agents"]), int(r["failures"]))
         table[cell][(r["approach"], float(r[COST]), int(r["rep"]))] = float(r["makespan_s"])
     out = {}
     for cell, values in sorted(table.items()):
@@ -139,7 +140,7 @@ def regime(rows: Sequence[Row], approaches: Sequence[str], reference: str = stat
     """(regime rows, break-even rows, claim rows) as written by :func:`write_regime`."""
     rng = np.random.default_rng(seed)
     table = [c for c in stats.compare(rows, reference) if c["failures"] >= 1]
-    keep = ("approach", "reference", "planner", COST, "n_tasks", "n_agents", "failures", "pairs", "median",
+    keep = ("approach", "reference", "planner", COST, "disturbance", "n_tasks", "n_agents", "failures", "pairs", "median",
             "reference_median", "diff_mean", "a12", "ranksum_p", "signed_rank_p")
     table = [{k: c[k] for k in keep} for c in table]
     breaks, claims = [], []
@@ -147,20 +148,21 @@ def regime(rows: Sequence[Row], approaches: Sequence[str], reference: str = stat
         if approach == reference:
             continue
         cells = paired_matrices(rows, approach, reference)
-        for (planner, n, m, f), (costs, mine, ref) in cells.items():
+        for (planner, disturbance, n, m, f), (costs, mine, ref) in cells.items():
             point, lo, hi = break_even(costs, mine, ref, rng, n_boot_break_even)
-            breaks.append({"approach": approach, "reference": reference, "planner": planner, "n_tasks": n,
-                           "n_agents": m, "failures": f, "pairs": mine.shape[0], "break_even_cost": point,
-                           "break_even_low": lo, "break_even_high": hi})
-        by_planner: dict[str, dict] = defaultdict(dict)
+            breaks.append({"approach": approach, "reference": reference, "planner": planner,
+                           "disturbance": disturbance, "n_tasks": n, "n_agents": m, "failures": f,
+                           "pairs": mine.shape[0], "break_even_cost": point, "break_even_low": lo,
+                           "break_even_high": hi})
+        by_group: dict[tuple, dict] = defaultdict(dict)
         for cell, value in cells.items():
-            by_planner[cell[0]][cell] = value
-        for planner, mine_cells in by_planner.items():
+            by_group[cell[:2]][cell] = value
+        for (planner, disturbance), mine_cells in by_group.items():
             paper_from, reverse_to = claim_thresholds(mine_cells)
             boot = np.array([claim_thresholds(_resample(mine_cells, rng)) for _ in range(n_boot_claims)])
             counts = _claim_counts(mine_cells)
             claims.append({"approach": approach, "reference": reference, "planner": planner,
-                           "cells": len(mine_cells), "paper_claim_from_cost": paper_from,
+                           "disturbance": disturbance, "cells": len(mine_cells), "paper_claim_from_cost": paper_from,
                            "paper_claim_low": _interval(boot[:, 0])[0], "paper_claim_high": _interval(boot[:, 0])[1],
                            "reverse_claim_to_cost": reverse_to, "reverse_claim_low": _interval(boot[:, 1])[0],
                            "reverse_claim_high": _interval(boot[:, 1])[1],
