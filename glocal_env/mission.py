@@ -494,10 +494,12 @@ class Mission:
         self._failure = None
 
     def planning_scenario(self) -> Scenario:
-        """The scenario as the planner sees it now: robots hold only the capabilities they have not lost."""
+        """The scenario as the planner sees it now: robots hold only the capabilities they have not lost, and
+        only precedence pairs still binding (neither task done; the rule :func:`dynamics.orphan_units` and the
+        pool's insertion use, so a warm start built from them is feasible for the planner)."""
         lost = int((~self.state.agent_capabilities & self.scenario.agent_capabilities).sum())
         pairs = self.scenario.precedence
-        if lost and pairs.shape[0]:  # only pairs still binding: a done pair's robots may have lost its capability
+        if pairs.shape[0]:  # a done pair binds nothing (its robots may even have lost its capability)
             done = self.state.task_done
             pairs = pairs[~(done[pairs[:, 0]] | done[pairs[:, 1]])]
         key = (lost, pairs.shape[0])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from glocal_env import dynamics
@@ -55,6 +55,10 @@ def run_checked(config: MissionConfig, seed: int, bid_fn) -> Mission:
        insertion=st.sampled_from(["cheapest", "append"]),
        more=st.sampled_from([(), ("partial:1",), ("temporary:1",), ("new_tasks:2",),
                              ("partial:1", "temporary:1", "new_tasks:1")]))
+# a pooled pair whose first task was done before the failure (but not yet known) is no longer binding: the pool's
+# insertion splits it, so the background planner must not see the pair either (its warm start would be infeasible)
+@example(seed=307, n=3, m=2, f=1, share=0.25, policy="decline", delay=30, replan="background", insertion="cheapest",
+         more=())
 def test_a_mission_never_does_j_before_i_and_never_splits_a_pair(seed, n, m, f, share, policy, delay, replan,
                                                                  insertion, more):
     try:
