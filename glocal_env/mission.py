@@ -420,8 +420,7 @@ class Mission:
             if all(dynamics.holds(st, winner, t) for t in r.unit):  # a stopped robot keeps its tasks: the team waits
                 st.events.append((r.time_s, "keep", {"task": r.task, "robot": winner, "tasks": r.unit}))
             else:
-                if r.failed_robot >= 0 and st.agent_alive[r.failed_robot]:
-                    dynamics.remove_tasks(st, self.static, r.failed_robot, list(r.unit))
+                self._take_from_disturbed(r)
                 dynamics.insert_task(st, views, winner)
                 st.events.append((r.time_s, "insert", {"task": r.task, "robot": winner, "tasks": r.unit}))
             self._queue.pop(0)
@@ -430,6 +429,7 @@ class Mission:
         elif self.config.replan == "background":  # the task waits for the coming plan; the rounds go on
             self.rounds_failed += 1
             self._failure["pooled"] = True
+            self._take_from_disturbed(r)  # a stopped robot's (or one that lost the capability) pooled task leaves it
             st.pool = (*st.pool, *r.unit)
             st.events.append((r.time_s, "pool", {"task": r.task, "failure": r.failure_index, "tasks": r.unit}))
             self._queue.pop(0)
@@ -440,6 +440,11 @@ class Mission:
             self._request_plan()
             self._run()
         return outcome
+
+    def _take_from_disturbed(self, r: Round) -> None:
+        """A robot still alive after its disturbance (partial failure, stop) gives up the tasks of round ``r``."""
+        if r.failed_robot >= 0 and self.state.agent_alive[r.failed_robot]:
+            dynamics.remove_tasks(self.state, self.static, r.failed_robot, list(r.unit))
 
     def _request_background_plan(self, pooled: bool) -> None:
         st, cfg, f = self.state, self.config, self._failure

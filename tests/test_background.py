@@ -168,3 +168,20 @@ def test_background_is_deterministic_and_blocking_is_unchanged():
 def test_replan_mode_is_validated():
     with pytest.raises(ValueError, match="replan"):
         MissionConfig(replan="sometimes")
+
+
+@pytest.mark.parametrize("kind", ["temporary:2", "partial:1"])
+def test_a_disturbed_robots_pooled_task_leaves_its_route(kind):
+    """A stopped robot (or one that lost the capability) whose task nobody takes gives it up to the pool: the task is
+    planned once (no duplicate in the planning state), and the mission ends with every task done by a capable robot."""
+    for seed in range(6):
+        sc = generate_scenario(12, 4, 3, seed=seed, area_m=30_000.0, min_holders=2, capabilities_per_agent=(2, 2))
+        cfg = MissionConfig(scenario=sc, n_failures=1, planner="greedy", replan="background", disturbances=(kind,))
+        mission = Mission(cfg, seed)
+        while not mission.done:
+            mission.resolve(np.full(4, np.nan))  # every robot declines: each orphan is pooled
+        st_ = mission.state
+        assert st_.task_done[st_.task_released].all()
+        for j, a, t in st_.completions:
+            assert sc.capable()[a, j] and not (st_.agent_failed_s[a] < t)
+        assert mission.result().rounds_failed > 0

@@ -65,8 +65,6 @@ def test_a_mission_never_does_j_before_i_and_never_splits_a_pair(seed, n, m, f, 
         sc = generate_scenario(n, m, 2, seed=seed, area_m=30_000.0, min_holders=1, precedence_pairs=share)
     except ValueError:  # too few colour-compatible chain ends for this share
         return
-    if replan == "background" and any(k.startswith("temporary") for k in more):
-        more = tuple(k for k in more if not k.startswith("temporary"))  # broken on main without precedence too
     try:
         cfg = MissionConfig(scenario=sc, n_failures=min(f, m - 1), planner="greedy", comm_delay_ticks=delay,
                             replan=replan, insertion=insertion, disturbances=more)
