@@ -167,3 +167,28 @@ def test_ga_and_ortools_plans_are_feasible(state, seed):
     if state.n_pending <= 8:
         tools = plan(state, PlannerConfig("ortools", time_limit_s=0.3), seed=seed)
         assert_plan_ok(state, tools.routes, tools.objective_s)
+
+
+def test_glocal_plan_full_from_the_cli(tmp_path, capsys):
+    import json
+
+    from glocal_env.cli import main
+    from glocal_env.scenario_io import read_ectsp
+    from tests.test_scenario_io import small_ectsp
+
+    folder = small_ectsp(tmp_path)
+    assert main(["plan", "--ectsp", str(folder), "--full", "--planner", "greedy", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    state = PlanningState.initial(read_ectsp(folder, full=True))
+    routes = [np.array(r) for r in record["routes"]]
+    assert_plan_ok(state, routes, record["objective_s"])
+    assert record["objective_s"] == pytest.approx(record["makespan_s"] + 0.1 * sum(record["finish_times_s"]))
+    assert main(["plan", "--ectsp", str(folder), "--full", "--planner", "greedy"]) == 0
+    assert "1 precedence pairs" in capsys.readouterr().out
+    assert main(["plan", "--tasks", "5", "--agents", "2", "--full"]) == 2
+    assert "--full: only with --ectsp" in capsys.readouterr().err
+    (folder / "Cities_7.txt").write_text("City X Y Duration Color Precede\n 0 1 1 1 2 1\n 1 2 2 2 2 0\n 2 3 3 3 2 -1\n",
+                                         encoding="utf-8")
+    assert main(["plan", "--ectsp", str(folder), "--full"]) == 2
+    err = capsys.readouterr().err
+    assert "Cities_7.txt: lines 2, 3: precedence: cycle 0 -> 1 -> 0" in err and err.count("\n") == 1
