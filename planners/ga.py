@@ -196,7 +196,8 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
                          work_unit=WORK_UNIT)
     _warm_jit()
     t0 = time.perf_counter()
-    problem = UnitProblem(state) if state.precedence.n_groups else state  # chained tasks kept together, in order
+    grouped = state.scenario.has_precedence and state.precedence.n_groups
+    problem = UnitProblem(state) if grouped else state  # chained tasks kept together, in order
     genes, done, evaluations, history, work = _search(
         problem, seed=seed, population=population, generations=generations, time_limit_s=time_limit_s,
         warm_start=warm_start, mutation_prob=mutation_prob, elite_fraction=elite_fraction,

@@ -219,7 +219,7 @@ def plan_greedy(state: PlanningState, *, seed=0, population=None, generations=No
     """
     _compile()
     t0 = time.perf_counter()
-    flat, lengths, work = _greedy(state.arrays, state.precedence)
+    flat, lengths, work = _greedy(state.arrays, state.precedence if state.scenario.has_precedence else None)
     routes = state.from_flat(flat, lengths)
     if warm_start is not None and state.objective(warm_start) < state.objective(routes):
         routes = warm_start

@@ -208,7 +208,8 @@ class PlanningState:
     @property
     def constrained(self) -> bool:
         """True when pending precedence pairs exist or the objective has a sum term."""
-        return bool(self.precedence.pairs.shape[0]) or self.scenario.objective_weights[1] != 0.0
+        sc = self.scenario  # relaxed scenarios never build the precedence arrays
+        return sc.objective_weights[1] != 0.0 or (sc.has_precedence and bool(self.precedence.pairs.shape[0]))
 
     def local_index(self) -> dict[int, int]:
         """Global task id -> local index in :attr:`task_ids`."""
