@@ -279,6 +279,17 @@ class Mission:
                          "reply_rng": sched.reply_rngs[s][k], "kind": strike.kind,
                          "lost_capability": strike.lost_capability,
                          "stop_until_s": t_f + strike.stop_s if strike.stop_s > 0 else math.nan}
+        if not self.negotiate and self.config.replan == "background":  # planner-only: every task waits for the plan
+            if st.agent_alive[strike.robot]:  # a stopped robot's tasks leave its route for the pool
+                kept = set(st.route(strike.robot).tolist())
+                dynamics.remove_tasks(st, self.static, strike.robot, [t for t in tasks if t in kept])
+            for task in tasks:
+                st.events.append((t_f, "pool", {"task": task, "failure": i}))
+            st.pool = (*st.pool, *[t for t in tasks if t not in st.pool])
+            self.planner_calls += 1
+            self._request_background_plan(True)
+            self._failure = None
+            return False
         if not self.negotiate:  # planner-only: no rounds, the planner at once
             self._request_plan()
             return False

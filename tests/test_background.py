@@ -185,3 +185,31 @@ def test_a_disturbed_robots_pooled_task_leaves_its_route(kind):
         for j, a, t in st_.completions:
             assert sc.capable()[a, j] and not (st_.agent_failed_s[a] < t)
         assert mission.result().rounds_failed > 0
+
+
+def test_planner_only_in_background_pools_every_task_and_never_idles():
+    """The planner-only protocol (no rounds) in background mode: the orphans wait for the plan, the team works on."""
+    cfg = small(1, n_failures=2, planner_latency_s=250.0, replan="background")
+    m = Mission(cfg, 1, negotiate=False)
+    assert m.done
+    res = m.result()
+    assert res.rounds == 0 and res.planner_calls == res.failures_injected == 2 and res.local_repairs == 0
+    assert res.plans_requested == 2 == res.plans_adopted + res.plans_rejected + res.plans_discarded
+    assert m.state.pool == () and m.state.task_done.all()
+    assert not [k for _, k, _ in m.state.events if k == "replan_request"], "no blocking re-plan"
+    (t_f, _), *_ = events(m, "background_request")
+    assert [j for j, _, t in m.state.completions if t_f < t < t_f + 250.0], "the team keeps executing"
+
+
+@pytest.mark.parametrize("disturbances", [(), ("temporary:1",), ("partial:1",), ("new_tasks:2",)])
+def test_planner_only_in_background_with_every_disturbance_kind(disturbances):
+    for seed in range(6):
+        cfg = small(seed, n_failures=1, planner_latency_s=120.0, replan="background", disturbances=disturbances)
+        m = Mission(cfg, seed, negotiate=False)
+        res, st = m.result(), m.state
+        assert st.pool == () and st.task_done[st.task_released].all()
+        assert res.rounds == 0 and res.plans_requested == res.plans_adopted + res.plans_rejected + res.plans_discarded
+        capable = m.scenario.capable()
+        for j, a, t in st.completions:
+            assert capable[a, j] and not (st.agent_failed_s[a] < t)
+        assert res.makespan_s >= max((t for *_, t in st.completions), default=0.0) - 1e-6
