@@ -7,7 +7,12 @@ did not read, are ignored; no positive bid calls the planner, so always declinin
 planner-only), then the mission runs to the next round or the end. A mission without
 failures ends on its first step.
 
-Observations: :mod:`glocal_env.observation` (``obs_mode="vector"`` or ``"dict"``).
+Observations: :mod:`glocal_env.observation` (``obs_mode="vector"`` or ``"dict"``). The five
+decision features (``observation.DECISION_FEATURES``: a repair estimate per round, a greedy
+re-plan preview per failure, a greedy plan per mission) are computed only with
+``decision_features=True`` (the attribute of the same name may be set before a ``reset``);
+otherwise their columns are 0, so the space is the same either way. Policies that read
+them say so (``policy.decision_features``) and :func:`policies.run_episode` turns them on.
 
 Reward: one team reward for every robot, ``-(E_k - E_{k-1}) / scale`` with ``E_k``
 the makespan estimate after step k (planned end of the mission; the true makespan at
@@ -37,7 +42,7 @@ first step). :func:`policies.run_episode` passes it for policies that do not neg
 
 Config: every :class:`~glocal_env.config.MissionConfig` field as a keyword
 (``planner_latency`` is accepted for ``planner_latency_s``), or ``config=MissionConfig``,
-plus ``render_mode`` (``"ansi"``, ``"rgb_array"``, ``"human"``) and ``obs_mode``.
+plus ``render_mode`` (``"ansi"``, ``"rgb_array"``, ``"human"``), ``obs_mode`` and ``decision_features``.
 """
 
 from __future__ import annotations
@@ -67,7 +72,7 @@ class GlocalParallelEnv(ParallelEnv):
                 "render_fps": 2}
 
     def __init__(self, render_mode: str | None = None, obs_mode: str = "vector", config: MissionConfig | None = None,
-                 **kwargs: Any) -> None:
+                 decision_features: bool = False, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if obs_mode not in OBS_MODES:
@@ -82,6 +87,9 @@ class GlocalParallelEnv(ParallelEnv):
             self.config = MissionConfig.from_kwargs(**kwargs)
         self.render_mode = render_mode
         self.obs_mode = obs_mode
+        if not isinstance(decision_features, (bool, np.bool_)):
+            raise TypeError(f"decision_features: expected True or False, got {decision_features!r}")
+        self.decision_features = bool(decision_features)
         m, n = self.config.n_agents, self.config.max_tasks
         self.possible_agents = [f"robot_{a}" for a in range(m)]
         self.agent_name_mapping = {name: a for a, name in enumerate(self.possible_agents)}
@@ -174,7 +182,7 @@ class GlocalParallelEnv(ParallelEnv):
     # -- views ---------------------------------------------------------------------------
 
     def _observations(self, agents: list[str]) -> dict[str, Any]:
-        feats = obs_mod.vector_obs(self.mission)
+        feats = obs_mod.vector_obs(self.mission, decision_features=self.decision_features)
         idx = [self.agent_name_mapping[a] for a in agents]
         if self.obs_mode == "vector":
             return {a: feats[i] for a, i in zip(agents, idx)}

@@ -44,8 +44,9 @@ planner_ratio        the initial plan's makespan over the greedy planner's on th
 ==================== =================================================================
 
 The last five (the decision features, :mod:`glocal_env.decision`) are the same for every
-robot; they were appended after the first fourteen, whose positions and meaning did not
-change, so a checkpoint trained on the first fourteen still reads its own columns
+robot and are computed only on request (the env's ``decision_features=True``, the
+default of :func:`vector_obs`; otherwise 0: they cost a greedy plan per failure). They
+were appended after the first fourteen, whose positions and meaning did not change, so a checkpoint trained on the first fourteen still reads its own columns
 (:class:`policies.LearnedPolicy` selects its features by name). ``repair_makespan`` is
 computed once per round, ``replan_makespan`` once per failure, ``planner_ratio`` once per
 mission. Blocking re-planning pays off, by these estimates, when ``replan_cost +
@@ -189,8 +190,12 @@ def scales(mission: Mission) -> Scales:
                   max(1.0, sc.n_tasks / sc.n_agents), mission.static.duration_scale_s)
 
 
-def vector_obs(mission: Mission) -> np.ndarray:
-    """(m, len(FEATURES)) float32, one row per robot; all zeros for failed robots and when nothing is negotiated."""
+def vector_obs(mission: Mission, *, decision_features: bool = True) -> np.ndarray:
+    """(m, len(FEATURES)) float32, one row per robot; all zeros for failed robots and when nothing is negotiated.
+
+    ``decision_features=False`` leaves the :data:`DECISION_FEATURES` columns 0 and skips their
+    estimates (the repair estimate, the greedy re-plan preview, the greedy planner ratio).
+    """
     sc = mission.scenario
     m = sc.n_agents
     out = np.zeros((m, len(FEATURES)), np.float32)
@@ -203,6 +208,8 @@ def vector_obs(mission: Mission) -> np.ndarray:
     _features(out, mission.capable, r.task, r.initiator, r.capable, v.distance_m, v.finish_rel_s,
               v.finish_after_rel_s, st.route_len, st.agent_alive, s.length_m, s.time_s, s.load, s.duration_s,
               float(sc.task_duration_s[r.task]), r.tasks_left, progress, len(st.failures), st.time_s)
+    if not decision_features:
+        return out
     repair_s, preview_s = mission.estimates()
     decide = np.array([mission.replan_cost_s(), repair_s - st.time_s, preview_s - st.time_s]) / s.time_s
     out[st.agent_alive, _REPLAN_COST:_RATIO + 1] = np.concatenate([

@@ -19,6 +19,10 @@ The rule is checked at every round of a failure; the first round that calls the 
 ends the negotiation (blocking). There is no tuned threshold: the comparison is the
 estimates' own (``margin`` = 0 by default; a positive margin asks the planner to win by
 that fraction of R).
+
+The env computes the decision features only when asked (``decision_features=True``);
+:func:`policies.run_episode` asks for this policy, and the policy raises a ValueError on
+observations of a round without them rather than read their zeros.
 """
 
 from __future__ import annotations
@@ -36,6 +40,8 @@ class AdaptivePolicy(MinMaxAuctionPolicy):
         margin: the planner is called only if ``c + q P < (1 - margin) R``; in [0, 1).
     """
 
+    decision_features = True
+
     def __init__(self, margin: float = 0.0) -> None:
         super().__init__()
         m = float(margin)
@@ -52,6 +58,9 @@ class AdaptivePolicy(MinMaxAuctionPolicy):
         column maxima are the team's values.
         """
         cost, repair, preview, ratio, background = obs[:, self._team].max(axis=0)
+        if ratio <= 0.0 and obs.any():  # a round is under negotiation: planner_ratio > 0 when computed
+            raise ValueError("observations: the decision features are 0; build the env with "
+                             "decision_features=True (run_episode does it for this policy)")
         if background > 0.5 or repair <= 0.0:
             return False
         return bool(cost + ratio * preview < (1.0 - self.margin) * repair)

@@ -44,9 +44,13 @@ class Policy(ABC):
         negotiates: ``False`` for a team that never negotiates and calls the planner on every
             failure (planner-only): :func:`~policies.run_episode` then resets the env with
             ``options={"negotiate": False}`` and :meth:`act` is never asked for a bid.
+        decision_features: ``True`` for a policy whose :meth:`act` reads the decision features
+            (``glocal_env.observation.DECISION_FEATURES``): the env computes them only when
+            asked, and :func:`~policies.run_episode` asks for them.
     """
 
     negotiates: bool = True
+    decision_features: bool = False
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode; ``seed`` seeds any random draws of the policy."""

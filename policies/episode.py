@@ -19,12 +19,17 @@ def run_episode(env: Any, policy: Policy, seed: int | None = None, *,
     A policy with ``negotiates = False`` (planner-only) is played with the env's planner-only
     protocol (``reset(options={"negotiate": False})``).
 
+    If ``policy.decision_features`` is True, the env is switched to compute the decision
+    features (``env.unwrapped.decision_features = True``) before the reset.
+
     Args:
         on_step: called with ``env`` after the reset and after every step (e.g. to grab a frame).
         max_steps: guard against an env that never ends (RuntimeError beyond it).
     """
     if not hasattr(env, "possible_agents") or not hasattr(env, "step"):
         raise TypeError(f"env: expected a glocal_env.parallel_env, got {type(env).__name__}")
+    if getattr(policy, "decision_features", False):
+        env.unwrapped.decision_features = True
     observations, _ = env.reset(seed=seed, options=None if getattr(policy, "negotiates", True) else {"negotiate": False})
     policy.reset(seed=seed)
     steps = 0

@@ -83,8 +83,18 @@ class LearnedPolicy(BidPolicy):
             from glocal_env.observation import FEATURES
 
             self._columns = [FEATURES.index(name) for name in self.features]
+        #: True if the checkpoint reads decision features (:attr:`Policy.decision_features`).
+        self.decision_features = self._reads_decision_features()
         self.bid_mode: str = getattr(model, "glocal_bid_mode", "decline")
         to_bids(np.zeros(1), self.bid_mode)  # validates it
+
+    def _reads_decision_features(self) -> bool:
+        from glocal_env.observation import DECISION_FEATURES, FEATURES
+
+        if self.features is not None:
+            return any(name in DECISION_FEATURES for name in self.features)
+        shape = getattr(self.model.observation_space, "shape", None) or (len(FEATURES),)
+        return shape[0] > len(FEATURES) - len(DECISION_FEATURES)  # a checkpoint of the whole vector
 
     def reset(self, seed: int | None = None) -> None:
         if not self.deterministic and seed is not None:

@@ -185,9 +185,9 @@ class MissionMixture(ParallelEnv):
         self._potential = 0.0
         self.cells = [(n, f, p) for n in config.tasks for f in config.failures for p in config.planners]
         initial = None if config.initial_planner is None else planner_config(config.initial_planner)
+        env_kwargs = {"decision_features": True, **dict(config.env_kwargs)}  # the network reads every feature
         self._envs = [glocal_env.parallel_env(n_tasks=n, n_agents=config.agents, n_failures=f,
-                                              planner=planner_config(p), initial_planner=initial,
-                                              **dict(config.env_kwargs))
+                                              planner=planner_config(p), initial_planner=initial, **env_kwargs)
                       for n, f, p in self.cells]
         self.cell = 0
         self.env = self._envs[0]
