@@ -356,7 +356,7 @@ class Mission:
         unit = self._queue[0]
         self.pending = Round(
             failure_index=f["index"], failed_robot=f["robot"], task=unit[0], initiator=initiator,
-            tasks_left=sum(len(u) for u in self._queue),
+            tasks_left=len(st.orphaned),  # the queue's tasks (every unit's)
             replies_seen=dynamics.draw_replies_seen(self.config, rng, st.agent_alive, initiator),
             capable=(self.capable[:, unit[0]] if len(unit) == 1 else self.capable[:, list(unit)].all(axis=1))
             & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
@@ -428,7 +428,8 @@ class Mission:
         self.pending = None
         self.last_outcome = outcome
         if views is not None:
-            if all(dynamics.holds(st, winner, t) for t in r.unit):  # a stopped robot keeps its tasks: the team waits
+            # only the disturbed robot can hold the unit: a stopped robot keeps its tasks, the team waits
+            if winner == r.failed_robot and all(dynamics.holds(st, winner, t) for t in r.unit):
                 st.events.append((r.time_s, "keep", {"task": r.task, "robot": winner, "tasks": r.unit}))
             else:
                 self._take_from_disturbed(r)

@@ -129,6 +129,9 @@ class MissionState:
         """Each robot's Fig. 1 state ("failed" for failed robots, "stopped" during a temporary stop)."""
         planning = math.isfinite(self.waiting_for_plan_until_s)
         talk = int(interacting)
+        if not self.stops_active:  # fast path: no robot in a temporary stop
+            return tuple(FSM_STATES[2 * int(n > 0 and not planning) + talk] if alive else "failed"
+                         for alive, n in zip(self.agent_alive.tolist(), self.route_len.tolist()))
         stopped = self.stopped().tolist()
         return tuple(("failed" if not alive else STOPPED if stop else FSM_STATES[2 * int(n > 0 and not planning) + talk])
                      for alive, n, stop in zip(self.agent_alive.tolist(), self.route_len.tolist(), stopped))
