@@ -1,8 +1,9 @@
 """Speed and quality of the paper's GA (``planners.ga``) at the paper's settings.
 
 Table 1 (always): generated instances (``generate_scenario``, paper-like), n tasks x m
-robots: GA wall and CPU seconds (JIT warmed up), route evaluations per second, makespan
-against the greedy regret-insertion planner.
+robots: GA wall and CPU seconds (JIT warmed up; median over scenarios of the fastest of
+``--repeats`` identical runs), route evaluations per second, makespan against the greedy
+regret-insertion planner.
 Table 2 (``--tiny K``): share of K tiny instances (n <= 7) where the GA reaches the exact
 optimum (brute force from ``tests/reference.py``), and the worst gap, for two instance sets.
 Table 3 (``--ectsp0 S``): ECTSP instance 0 (10 tasks, 1 robot) over S seeds.
@@ -40,10 +41,14 @@ def bench_generated(args: argparse.Namespace) -> None:
             state = PlanningState.initial(generate_scenario(n, args.agents, seed=s))
             plan_ga(state, seed=0, population=4, generations=1)  # JIT warm-up
             greedy = plan_greedy(state)
-            cpu0 = time.process_time()
-            result = plan_ga(state, seed=s, population=args.population, generations=args.generations)
-            cpus.append(time.process_time() - cpu0)
-            walls.append(result.seconds)
+            run_cpus, run_walls = [], []
+            for _ in range(args.repeats):  # identical runs (same seed): the fastest is the least disturbed
+                cpu0 = time.process_time()
+                result = plan_ga(state, seed=s, population=args.population, generations=args.generations)
+                run_cpus.append(time.process_time() - cpu0)
+                run_walls.append(result.seconds)
+            cpus.append(min(run_cpus))
+            walls.append(min(run_walls))
             rates.append(result.evaluations / result.seconds)
             ga_spans.append(result.makespan_s)
             greedy_spans.append(greedy.makespan_s)
@@ -102,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[50, 100, 150], help="numbers of tasks")
     parser.add_argument("--agents", type=int, default=10, help="robots")
     parser.add_argument("--scenarios", type=int, default=3, help="generated scenarios per size")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="runs per scenario; the table gives the fastest (a shared machine disturbs the others)")
     parser.add_argument("--population", type=int, default=500)
     parser.add_argument("--generations", type=int, default=5000)
     parser.add_argument("--tiny", type=int, default=0, help="tiny instances for the exact-optimum table (0: skip)")

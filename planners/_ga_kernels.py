@@ -1,6 +1,7 @@
 """numba kernels of the paper's GA (Section V): chromosome, the four mutations, fitness, generation loop.
 
-Chromosome (the paper's encoding, [14]): an int32 gene array ``genes[:length]`` of task
+Chromosome (the paper's encoding, [14]): an integer gene array ``genes[:length]`` (int16 when
+``p + m`` fits, else int32) of task
 genes ``0 .. p-1`` (local task indices) and agent genes ``p + a`` (robot ``a``). Each
 robot's route is the run of task genes following its agent gene, up to the next agent
 gene or the end. Invariants (kept by every operator here):
@@ -21,14 +22,19 @@ room for ``p + m`` genes; ``capable`` (m, p) bool (live and holding the capabili
 describing the result (see :func:`fill_segments`); ``touched`` (m,) bool is set True for
 every robot whose route may have changed. They return ``(new_length, applied)``; ``applied`` is
 False (and nothing changed) when the operator cannot apply to this chromosome.
+
+Speed (the generation loop): each underscored operator (``_task_swap`` ...) takes, besides,
+``holders`` (:func:`capable_robots`, the capable robots of each task) and an int64 ``work``
+scratch (:func:`workspace`) and expects ``seg`` to describe ``genes`` already; the loop keeps
+one ``seg`` per individual instead of re-scanning the chromosome, and allocates nothing per
+mutation. The public operators fill ``seg`` and build those arrays, then call them, so both
+make the same random draws and the same chromosomes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
-from planners._kernels import route_time
 
 SWAP_TRIES = 16  # task swap: rejection-sampling draws before enumerating the feasible partners
 
@@ -71,21 +77,30 @@ def _task_at(seg, k):
 
 
 @njit(cache=True)
-def _uniform_member(mask):
-    """A uniformly drawn index where ``mask`` (m,) is True (one randint), or -1 when none is (no draw)."""
-    n = 0
-    for c in range(mask.shape[0]):
-        if mask[c]:
-            n += 1
+def capable_robots(capable):
+    """(p, m + 1) int64: ``out[t, 0]`` = how many robots can do task ``t``, ``out[t, 1:1 + out[t, 0]]`` = them, ascending."""
+    m, p = capable.shape
+    out = np.zeros((p, m + 1), dtype=np.int64)
+    for t in range(p):
+        for a in range(m):
+            if capable[a, t]:
+                out[t, 0] += 1
+                out[t, out[t, 0]] = a
+    return out
+
+
+@njit(cache=True)
+def workspace(p, m):
+    """int64 scratch for the operators: room for four chromosomes of ``p + m`` genes."""
+    return np.empty(4 * (p + m), dtype=np.int64)
+
+
+@njit(cache=True)
+def _pick_uniform(ids, n):
+    """``ids[k]`` for one uniform draw ``k`` in 0..n-1, or -1 when ``n == 0`` (no draw)."""
     if n == 0:
         return -1
-    k = np.random.randint(0, n)
-    for c in range(mask.shape[0]):
-        if mask[c]:
-            if k == 0:
-                return c
-            k -= 1
-    return -1
+    return ids[np.random.randint(0, n)]
 
 
 @njit(cache=True)
@@ -98,23 +113,25 @@ def _shift_starts(seg, lo, hi, step):
 
 
 @njit(cache=True)
-def _draw_slot(seg, t, capable, exclude_agent, a, skipped):
+def _draw_slot(seg, t, holders, exclude_agent, a, skipped):
     """A uniformly random slot for task ``t``: ``(robot c, offset k)`` = after the ``k``-th gene of ``c``'s run.
 
     Candidates: the slots of present robots other than ``exclude_agent`` that can do
-    ``t``; robot ``a`` offers ``skipped`` slots fewer (the caller maps ``k`` around
-    them). Returns ``(-1, -1)`` when there is no candidate.
+    ``t`` (``holders``, :func:`capable_robots`); robot ``a`` offers ``skipped`` slots fewer
+    (the caller maps ``k`` around them). Returns ``(-1, -1)`` when there is no candidate.
     """
-    m = seg.shape[1]
+    n_holders = holders[t, 0]
     count = 0
-    for c in range(m):
-        if seg[0, c] >= 0 and c != exclude_agent and capable[c, t]:
+    for h in range(1, n_holders + 1):
+        c = holders[t, h]
+        if seg[0, c] >= 0 and c != exclude_agent:
             count += seg[1, c] + 1 - (skipped if c == a else 0)
     if count == 0:
         return -1, -1
     k = np.random.randint(0, count)
-    for c in range(m):
-        if seg[0, c] >= 0 and c != exclude_agent and capable[c, t]:
+    for h in range(1, n_holders + 1):
+        c = holders[t, h]
+        if seg[0, c] >= 0 and c != exclude_agent:
             slots = seg[1, c] + 1 - (skipped if c == a else 0)
             if k < slots:
                 return c, k
@@ -123,7 +140,7 @@ def _draw_slot(seg, t, capable, exclude_agent, a, skipped):
 
 
 @njit(cache=True)
-def _move_task(genes, seg, a, i, capable, touched):
+def _move_task(genes, seg, a, i, holders, touched):
     """Move robot ``a``'s task gene at position ``i`` to a uniformly random *other* slot of a robot that can do it.
 
     Candidate slots: after any gene ``q`` other than ``i`` and ``i - 1`` (its current
@@ -131,7 +148,7 @@ def _move_task(genes, seg, a, i, capable, touched):
     there is none.
     """
     t = genes[i]
-    c, k = _draw_slot(seg, t, capable, -1, a, 2)
+    c, k = _draw_slot(seg, t, holders, -1, a, 2)
     if c < 0:
         return False
     q = seg[0, c] + k
@@ -155,24 +172,25 @@ def _move_task(genes, seg, a, i, capable, touched):
 
 
 @njit(cache=True)
-def _reallocate(genes, length, p, seg, moved, capable, exclude_agent, touched):
-    """Insert the task genes ``moved`` (already cut out of ``genes[:length]``) one after another.
+def _reallocate(genes, length, p, seg, moved, n_moved, holders, exclude_agent, touched, work):
+    """Insert the task genes ``moved[:n_moved]`` (already cut out of ``genes[:length]``) one after another.
 
     Each goes to a uniformly random slot (:func:`_draw_slot`) of a present robot other
     than ``exclude_agent`` that can do it, given the routes as they are after the earlier
     ones; the caller guarantees such a robot exists. ``seg[1]`` must hold the run
-    lengths of ``genes[:length]``; ``seg`` is rebuilt. Returns the new length.
+    lengths of ``genes[:length]``; ``seg`` is rebuilt. ``moved`` may be ``work[3 * (p + m):]``
+    (:func:`workspace`); the rest of ``work`` is scratch. Returns the new length.
     """
-    n_moved = moved.shape[0]
-    dest = np.empty(n_moved, dtype=np.int64)
-    offset = np.empty(n_moved, dtype=np.int64)
+    size = length + n_moved
+    dest = work[:size]
+    offset = work[size:2 * size]
+    out = work[2 * size:3 * size]
     for k in range(n_moved):
-        c, o = _draw_slot(seg, moved[k], capable, exclude_agent, -1, 0)
+        c, o = _draw_slot(seg, moved[k], holders, exclude_agent, -1, 0)
         dest[k] = c
         offset[k] = o
         seg[1, c] += 1
         touched[c] = True
-    out = np.empty(length + n_moved, dtype=genes.dtype)
     seg[0, :] = -1
     pos = 0
     i = 0
@@ -184,18 +202,20 @@ def _reallocate(genes, length, p, seg, moved, capable, exclude_agent, touched):
         out[pos] = genes[i]
         seg[0, a] = pos
         n = end - i - 1
-        route = out[pos + 1:]
-        route[:n] = genes[i + 1:end]
+        base = pos + 1
+        for s in range(n):
+            out[base + s] = genes[i + 1 + s]
         for k in range(n_moved):
             if dest[k] == a:
                 o = offset[k]
-                for s in range(n, o, -1):
-                    route[s] = route[s - 1]
-                route[o] = moved[k]
+                for s in range(base + n, base + o, -1):
+                    out[s] = out[s - 1]
+                out[base + o] = moved[k]
                 n += 1
         pos += 1 + n
         i = end
-    genes[:pos] = out[:pos]
+    for s in range(pos):
+        genes[s] = out[s]
     return pos
 
 
@@ -205,14 +225,7 @@ def _swappable(genes, ai, ti, c, j, capable):
 
 
 @njit(cache=True)
-def task_swap(genes, length, p, capable, alive, seg, touched):
-    """Swap two task genes (within one route or between two), both robots staying capable.
-
-    Draws a task gene uniformly, then a partner uniformly among the other task genes
-    whose swap keeps both robots capable (rejection sampling, then exact enumeration
-    after :data:`SWAP_TRIES` rejections); not applied when no partner exists.
-    """
-    fill_segments(genes, length, p, seg)
+def _task_swap(genes, length, p, capable, holders, alive, seg, touched, work):
     if p < 2:
         return length, False
     ai, i = _task_at(seg, np.random.randint(0, p))
@@ -251,31 +264,27 @@ def task_swap(genes, length, p, capable, alive, seg, touched):
 
 
 @njit(cache=True)
-def task_insert(genes, length, p, capable, alive, seg, touched):
-    """Move one uniformly drawn task gene to a uniformly drawn other slot of a capable robot."""
-    fill_segments(genes, length, p, seg)
+def _task_insert(genes, length, p, capable, holders, alive, seg, touched, work):
     if p < 1:
         return length, False
     a, i = _task_at(seg, np.random.randint(0, p))
-    return length, _move_task(genes, seg, a, i, capable, touched)
+    return length, _move_task(genes, seg, a, i, holders, touched)
 
 
 @njit(cache=True)
-def agent_grow(genes, length, p, capable, alive, seg, touched):
-    """Add an unused live robot ``b``: its gene goes right after a uniformly drawn gene.
-
-    ``b`` acquires the task genes from there up to the next agent gene (or the end);
-    each acquired task ``b`` cannot do is then moved (in chromosome order) to a
-    uniformly random slot of another present robot that can do it (the robot it came
-    from always can). Not applied when every live robot is already present.
-    """
-    fill_segments(genes, length, p, seg)
-    b = _uniform_member(alive & (seg[0] < 0))
+def _agent_grow(genes, length, p, capable, holders, alive, seg, touched, work):
+    m = seg.shape[1]
+    n_free = 0
+    for c in range(m):
+        if alive[c] and seg[0, c] < 0:
+            work[n_free] = c
+            n_free += 1
+    b = _pick_uniform(work, n_free)
     if b < 0:
         return length, False
     q = np.random.randint(0, length)
     a = -1
-    for c in range(seg.shape[1]):
+    for c in range(m):
         if 0 <= seg[0, c] <= q <= seg[0, c] + seg[1, c]:
             a = c
     for s in range(length, q + 1, -1):
@@ -291,81 +300,68 @@ def agent_grow(genes, length, p, capable, alive, seg, touched):
         touched[a] = True
     length += 1
     start = seg[0, b] + 1
+    moved = work[3 * (p + m):]
     n_conflicts = 0
-    for s in range(start, start + seg[1, b]):
-        if not capable[b, genes[s]]:
-            n_conflicts += 1
-    if n_conflicts == 0:
-        return length, True
-    moved = np.empty(n_conflicts, dtype=genes.dtype)
-    k = 0
     w = start
     for s in range(start, start + seg[1, b]):
         if capable[b, genes[s]]:
             genes[w] = genes[s]
             w += 1
         else:
-            moved[k] = genes[s]
-            k += 1
+            moved[n_conflicts] = genes[s]
+            n_conflicts += 1
+    if n_conflicts == 0:
+        return length, True
     for s in range(start + seg[1, b], length):
         genes[w] = genes[s]
         w += 1
     seg[1, b] -= n_conflicts
-    return _reallocate(genes, w, p, seg, moved, capable, b, touched), True
+    return _reallocate(genes, w, p, seg, moved, n_conflicts, holders, b, touched, work), True
 
 
 @njit(cache=True)
-def agent_shrink(genes, length, p, capable, alive, seg, touched):
-    """Remove a present robot ``a`` and reallocate its tasks.
-
-    ``a`` is drawn uniformly among the present robots whose every task some *other
-    present* robot can do (not applied if there is none, or only one robot is present).
-    Its tasks, in route order, each move to a uniformly random slot of another present
-    robot that can do it; then its agent gene is deleted.
-    """
-    fill_segments(genes, length, p, seg)
+def _agent_shrink(genes, length, p, capable, holders, alive, seg, touched, work):
+    m = seg.shape[1]
     if length - p < 2:
         return length, False
-    removable = np.zeros(seg.shape[1], dtype=np.bool_)
-    for c in range(seg.shape[1]):
-        removable[c] = seg[0, c] >= 0 and _removable(genes, seg, c, capable)
-    a = _uniform_member(removable)
+    n_removable = 0
+    for c in range(m):
+        if seg[0, c] < 0:
+            continue
+        ok = True
+        for i in range(seg[0, c] + 1, seg[0, c] + 1 + seg[1, c]):
+            t = genes[i]
+            other = False
+            for h in range(1, holders[t, 0] + 1):
+                b = holders[t, h]
+                if b != c and seg[0, b] >= 0:
+                    other = True
+                    break
+            if not other:
+                ok = False
+                break
+        if ok:
+            work[n_removable] = c
+            n_removable += 1
+    a = _pick_uniform(work, n_removable)
     if a < 0:
         return length, False
     touched[a] = True
     pa = seg[0, a]
     n = seg[1, a]
-    moved = genes[pa + 1:pa + 1 + n].copy()
+    moved = work[3 * (p + m):]
+    for s in range(n):
+        moved[s] = genes[pa + 1 + s]
     for s in range(pa, length - 1 - n):
         genes[s] = genes[s + 1 + n]
     seg[0, a] = -1
     seg[1, a] = 0
-    return _reallocate(genes, length - 1 - n, p, seg, moved, capable, a, touched), True
+    return _reallocate(genes, length - 1 - n, p, seg, moved, n, holders, a, touched, work), True
 
 
 @njit(cache=True)
-def _removable(genes, seg, a, capable):
-    """True when every task of present robot ``a`` can be done by another present robot."""
-    m = seg.shape[1]
-    for i in range(seg[0, a] + 1, seg[0, a] + 1 + seg[1, a]):
-        t = genes[i]
-        other = False
-        for c in range(m):
-            if c != a and seg[0, c] >= 0 and capable[c, t]:
-                other = True
-                break
-        if not other:
-            return False
-    return True
-
-
-@njit(cache=True)
-def mutate(genes, length, p, capable, alive, seg, touched):
-    """One mutation: an operator drawn uniformly from (swap, insert, grow, shrink).
-
-    If the drawn operator cannot apply, another is drawn uniformly among those not
-    yet tried.
-    """
+def _mutate(genes, length, p, capable, holders, alive, seg, touched, work):
+    """:func:`mutate` on a chromosome that ``seg`` already describes."""
     tried = 0
     for n_left in range(4, 0, -1):
         k = np.random.randint(0, n_left)
@@ -378,16 +374,81 @@ def mutate(genes, length, p, capable, alive, seg, touched):
             op += 1
         tried |= 1 << op
         if op == 0:
-            length, applied = task_swap(genes, length, p, capable, alive, seg, touched)
+            length, applied = _task_swap(genes, length, p, capable, holders, alive, seg, touched, work)
         elif op == 1:
-            length, applied = task_insert(genes, length, p, capable, alive, seg, touched)
+            length, applied = _task_insert(genes, length, p, capable, holders, alive, seg, touched, work)
         elif op == 2:
-            length, applied = agent_grow(genes, length, p, capable, alive, seg, touched)
+            length, applied = _agent_grow(genes, length, p, capable, holders, alive, seg, touched, work)
         else:
-            length, applied = agent_shrink(genes, length, p, capable, alive, seg, touched)
+            length, applied = _agent_shrink(genes, length, p, capable, holders, alive, seg, touched, work)
         if applied:
             return length, True
     return length, False
+
+
+# Public operators: fill ``seg`` from ``genes`` first, then apply. The generation loop calls the
+# underscored versions on the segments it caches per individual.
+
+
+@njit(cache=True)
+def task_swap(genes, length, p, capable, alive, seg, touched):
+    """Swap two task genes (within one route or between two), both robots staying capable.
+
+    Draws a task gene uniformly, then a partner uniformly among the other task genes
+    whose swap keeps both robots capable (rejection sampling, then exact enumeration
+    after :data:`SWAP_TRIES` rejections); not applied when no partner exists.
+    """
+    fill_segments(genes, length, p, seg)
+    return _task_swap(genes, length, p, capable, capable_robots(capable), alive, seg, touched,
+                      workspace(p, seg.shape[1]))
+
+
+@njit(cache=True)
+def task_insert(genes, length, p, capable, alive, seg, touched):
+    """Move one uniformly drawn task gene to a uniformly drawn other slot of a capable robot."""
+    fill_segments(genes, length, p, seg)
+    return _task_insert(genes, length, p, capable, capable_robots(capable), alive, seg, touched,
+                        workspace(p, seg.shape[1]))
+
+
+@njit(cache=True)
+def agent_grow(genes, length, p, capable, alive, seg, touched):
+    """Add an unused live robot ``b``: its gene goes right after a uniformly drawn gene.
+
+    ``b`` acquires the task genes from there up to the next agent gene (or the end);
+    each acquired task ``b`` cannot do is then moved (in chromosome order) to a
+    uniformly random slot of another present robot that can do it (the robot it came
+    from always can). Not applied when every live robot is already present.
+    """
+    fill_segments(genes, length, p, seg)
+    return _agent_grow(genes, length, p, capable, capable_robots(capable), alive, seg, touched,
+                       workspace(p, seg.shape[1]))
+
+
+@njit(cache=True)
+def agent_shrink(genes, length, p, capable, alive, seg, touched):
+    """Remove a present robot ``a`` and reallocate its tasks.
+
+    ``a`` is drawn uniformly among the present robots whose every task some *other
+    present* robot can do (not applied if there is none, or only one robot is present).
+    Its tasks, in route order, each move to a uniformly random slot of another present
+    robot that can do it; then its agent gene is deleted.
+    """
+    fill_segments(genes, length, p, seg)
+    return _agent_shrink(genes, length, p, capable, capable_robots(capable), alive, seg, touched,
+                         workspace(p, seg.shape[1]))
+
+
+@njit(cache=True)
+def mutate(genes, length, p, capable, alive, seg, touched):
+    """One mutation: an operator drawn uniformly from (swap, insert, grow, shrink).
+
+    If the drawn operator cannot apply, another is drawn uniformly among those not
+    yet tried.
+    """
+    fill_segments(genes, length, p, seg)
+    return _mutate(genes, length, p, capable, capable_robots(capable), alive, seg, touched,
+                   workspace(p, seg.shape[1]))
 
 
 @njit(cache=True)
@@ -436,18 +497,35 @@ def update_route_times(genes, seg, arrays, touched, rt):
 
     ``seg`` describes ``genes`` (:func:`fill_segments`). Absent live robots finish at
     their empty-route time, failed robots at 0.
+
+    The loop is :func:`planners._kernels.route_time` written out, with the same operations in
+    the same order (so bit-identical; ``tests/test_ga.py`` checks it): calling or inlining
+    that kernel here costs about 100 ns per route in numba, half the GA's evaluation time.
     """
-    arr = arrays
+    dist_tt, dist_from_start, dist_to_end = arrays.dist_tt, arrays.dist_from_start, arrays.dist_to_end
+    empty_cost, speed, duration, ready, alive = arrays.empty_cost, arrays.speed, arrays.duration, arrays.ready, arrays.alive
     n_eval = 0
     for a in range(rt.shape[0]):
         if touched[a]:
-            rt[a] = 0.0
-            if arr.alive[a]:
-                start = seg[0, a] + 1
+            t = 0.0
+            if alive[a]:
                 n = seg[1, a] if seg[0, a] >= 0 else 0
-                rt[a] = route_time(a, genes[start:start + n], n, arr.dist_tt, arr.dist_from_start, arr.dist_to_end,
-                                   arr.empty_cost, arr.speed, arr.duration, arr.ready)
+                if n == 0:
+                    t = ready[a] + empty_cost[a] / speed[a]
+                else:
+                    start = seg[0, a] + 1
+                    prev = genes[start]
+                    travel = dist_from_start[a, prev]
+                    work = duration[prev]
+                    for i in range(start + 1, start + n):
+                        j = genes[i]
+                        travel += dist_tt[prev, j]
+                        work += duration[j]
+                        prev = j
+                    travel += dist_to_end[a, prev]
+                    t = ready[a] + travel / speed[a] + work
                 n_eval += 1
+            rt[a] = t
     return n_eval
 
 
@@ -488,22 +566,53 @@ def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes, work
 
 
 @njit(cache=True)
-def _elites(fit, cur, n_elite, out):
-    """Positions (in ``cur``) of the ``n_elite`` fittest individuals, ties to the lower position."""
+def _kth_smallest(values, k):
+    """The ``k``-th smallest (0-based) of ``values``, which is reordered (quickselect, median-of-three pivot)."""
+    lo = 0
+    hi = values.shape[0] - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        a, b, c = values[lo], values[mid], values[hi]
+        pivot = max(min(a, b), min(max(a, b), c))
+        i = lo
+        j = hi
+        while i <= j:
+            while values[i] < pivot:
+                i += 1
+            while values[j] > pivot:
+                j -= 1
+            if i <= j:
+                values[i], values[j] = values[j], values[i]
+                i += 1
+                j -= 1
+        if k <= j:
+            hi = j
+        elif k >= i:
+            lo = i
+        else:
+            return values[k]
+    return values[k]
+
+
+@njit(cache=True)
+def _elites(fit, cur, n_elite, out, values):
+    """Positions (in ``cur``) of the ``n_elite`` fittest individuals, ties to the lower position.
+
+    ``values`` is (pop,) float scratch.
+    """
     pop = cur.shape[0]
-    values = np.empty(pop)
     for i in range(pop):
         values[i] = fit[cur[i]]
-    threshold = np.partition(values, n_elite - 1)[n_elite - 1]
+    threshold = _kth_smallest(values, n_elite - 1)
     k = 0
     for i in range(pop):
-        if values[i] < threshold:
+        if fit[cur[i]] < threshold:
             out[k] = i
             k += 1
     for i in range(pop):
         if k == n_elite:
             break
-        if values[i] == threshold:
+        if fit[cur[i]] == threshold:
             out[k] = i
             k += 1
 
@@ -533,11 +642,16 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
     used = np.zeros(pool, dtype=np.bool_)
     nxt = np.empty(pop, dtype=np.int64)
     elite = np.empty(n_elite, dtype=np.int64)
-    seg = np.empty((2, m), dtype=np.int64)
+    scratch = np.empty(pop)
     touched = np.zeros(m, dtype=np.bool_)
+    holders = capable_robots(arrays.capable)
+    work = workspace(p, m)
+    segs = np.empty((pool, 2, m), dtype=np.int64)  # segments of each slot's chromosome, kept up to date
+    for i in range(pop):
+        fill_segments(genes[cur[i]], lengths[cur[i]], p, segs[cur[i]])
     n_eval = 0
     for gen in range(n_generations):
-        _elites(fit, cur, n_elite, elite)
+        _elites(fit, cur, n_elite, elite, scratch)
         used[:] = False
         for i in range(pop):
             used[cur[i]] = True
@@ -559,8 +673,11 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
                 n = lengths[win]
                 genes[dst, :n] = genes[win, :n]
                 rt[dst] = rt[win]
+                seg = segs[dst]
+                seg[:, :] = segs[win]
                 touched[:] = False
-                lengths[dst], applied = mutate(genes[dst], n, p, arrays.capable, arrays.alive, seg, touched)
+                lengths[dst], applied = _mutate(genes[dst], n, p, arrays.capable, holders, arrays.alive, seg,
+                                                touched, work)
                 n_eval += update_route_times(genes[dst], seg, arrays, touched, rt[dst])
                 work[0] += timed_genes(seg, touched, arrays.alive)
                 fit[dst] = rt[dst].max()

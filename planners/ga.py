@@ -133,8 +133,10 @@ def _search(state: PlanningState, *, seed, population, generations, time_limit_s
     words = np.random.SeedSequence(base_seed).generate_state(1 + n_chunks, dtype=np.uint32)
     arrays = state.arrays
     p, m = state.n_pending, state.scenario.n_agents
+    gene_dtype = np.int16 if p + m <= np.iinfo(np.int16).max else np.int32  # less memory traffic when it fits
     warm = chromosome_from_routes(state, warm_start) if warm_start is not None else np.zeros(0, np.int32)
-    genes = np.zeros((2 * population, p + m), dtype=np.int32)
+    warm = warm.astype(gene_dtype)
+    genes = np.zeros((2 * population, p + m), dtype=gene_dtype)
     lengths = np.zeros(2 * population, dtype=np.int64)
     rt = np.zeros((2 * population, m))
     fit = np.full(2 * population, np.inf)

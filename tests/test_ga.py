@@ -249,3 +249,27 @@ def test_ectsp_instance_0_solved_to_optimality_with_the_paper_settings(shared_be
     # others stopped 5.4 % above (a swap/insert local optimum), so we ask for 2 of 5 seeds.
     hits = sum(plan_ga(state, seed=seed).makespan_s <= optimum * (1 + 1e-9) for seed in range(5))
     assert hits >= 2, f"optimum reached with {hits}/5 seeds"
+
+
+@settings(max_examples=20, deadline=None)
+@given(state=states(max_tasks=12, max_agents=5), seed=st.integers(0, 2**31 - 1))
+def test_incremental_route_times_are_bit_identical_to_the_shared_evaluator(state, seed):
+    """``update_route_times`` writes out ``_kernels.route_time`` for speed; it must agree exactly."""
+    from planners._kernels import plan_finish_times
+
+    p, m = state.n_pending, state.scenario.n_agents
+    if p == 0:
+        return
+    arrays = state.arrays
+    K.seed_rng(seed)
+    genes = np.zeros(p + m, np.int16)
+    length = K.random_chromosome(genes, p, arrays.capable, arrays.alive)
+    seg = np.zeros((2, m), np.int64)
+    K.fill_segments(genes, length, p, seg)
+    rt = np.zeros(m)
+    K.update_route_times(genes, seg, arrays, np.ones(m, bool), rt)
+    flat, lengths = state.to_flat(routes_from_chromosome(state, genes[:length]))
+    exact = plan_finish_times(flat, lengths, arrays.dist_tt, arrays.dist_from_start, arrays.dist_to_end,
+                              arrays.empty_cost, arrays.speed, arrays.duration, arrays.ready)
+    exact[~arrays.alive] = 0.0
+    assert rt.tolist() == exact.tolist()
