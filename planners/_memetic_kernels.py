@@ -39,7 +39,7 @@ def _ins(pb, a, route, n, j):
     return _kernels.best_insertion(a, route, n, j, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _d(pb, a, u, v):
     """Distance [m] between nodes u, v of robot a's route (task ids or _START / _END)."""
     if u == _START:
@@ -51,39 +51,49 @@ def _d(pb, a, u, v):
     return pb[0][u, v]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _prev(route, i):
     return route[i - 1] if i > 0 else _START
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _next(route, n, i):
     return route[i + 1] if i + 1 < n else _END
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _better(new_max, new_sum, old_max, old_sum):
     return new_max < old_max - _EPS or (new_max <= old_max and new_sum < old_sum - _EPS)
+
+
+# Speed note: in numba, calling a small kernel from an inner loop (even with inline="always")
+# costs about 50 ns, against about 1 ns for the same lookup written out. The inner loops below
+# therefore read distances through "rows": ``row(u)[x]`` = distance from node u to task x, with
+# row(_START) = dist_from_start[a], row(_END) = dist_to_end[a] (task distances are symmetric).
 
 
 @njit(cache=True)
 def two_opt(pb, a, route, n):
     """First-improvement 2-opt (segment reversal) on robot a's route until no move helps."""
+    dist, start_row, end_row = pb[0], pb[1][a], pb[2][a]
     any_move = False
     improved = True
     while improved:
         improved = False
         for i in range(n - 1):
-            p = _prev(route, i)
+            row_p = start_row if i == 0 else dist[route[i - 1]]
+            ri = route[i]
             for j in range(i + 1, n):
-                q = _next(route, n, j)
-                delta = _d(pb, a, p, route[j]) + _d(pb, a, route[i], q) - _d(pb, a, p, route[i]) - _d(pb, a, route[j], q)
+                rj = route[j]
+                row_q = end_row if j + 1 == n else dist[route[j + 1]]
+                delta = row_p[rj] + row_q[ri] - row_p[ri] - row_q[rj]
                 if delta < -_EPS:
                     lo, hi = i, j
                     while lo < hi:
                         route[lo], route[hi] = route[hi], route[lo]
                         lo += 1
                         hi -= 1
+                    ri = route[i]
                     improved = True
                     any_move = True
     return any_move
@@ -95,6 +105,7 @@ def or_opt(pb, a, route, n, buf):
 
     Takes the first improving move, repeats until none; ``buf`` is scratch (>= n).
     """
+    dist, start_row, end_row = pb[0], pb[1][a], pb[2][a]
     any_move = False
     improved = True
     while improved:
@@ -105,9 +116,12 @@ def or_opt(pb, a, route, n, buf):
             for i in range(n - seg + 1):
                 s0 = route[i]
                 s1 = route[i + seg - 1]
-                p = _prev(route, i)
-                q = _next(route, n, i + seg - 1)
-                gain = _d(pb, a, p, s0) + _d(pb, a, s1, q) - _d(pb, a, p, q)
+                row_p = start_row if i == 0 else dist[route[i - 1]]
+                row_q = end_row if i + seg == n else dist[route[i + seg]]
+                d_pq = row_p[route[i + seg]] if i + seg < n else end_row[route[i - 1]]  # seg < n: not both ends
+                gain = row_p[s0] + row_q[s1] - d_pq
+                row_s0 = dist[s0]
+                row_s1 = dist[s1]
                 rest_n = n - seg
                 # rest = route without the segment; insertion slot k: before rest[k]
                 best_delta = -_EPS
@@ -116,11 +130,19 @@ def or_opt(pb, a, route, n, buf):
                 for k in range(rest_n + 1):
                     if k == i:
                         continue
-                    u = _START if k == 0 else (route[k - 1] if k - 1 < i else route[k - 1 + seg])
-                    v = _END if k == rest_n else (route[k] if k < i else route[k + seg])
-                    base = _d(pb, a, u, v)
-                    fwd = _d(pb, a, u, s0) + _d(pb, a, s1, v) - base - gain
-                    rev = _d(pb, a, u, s1) + _d(pb, a, s0, v) - base - gain
+                    u = -1 if k == 0 else (route[k - 1] if k - 1 < i else route[k - 1 + seg])
+                    row_u = start_row if k == 0 else dist[u]
+                    if k == rest_n:
+                        base = end_row[u]  # rest_n >= 1, so u is a task
+                        d_s1v = end_row[s1]
+                        d_s0v = end_row[s0]
+                    else:
+                        v = route[k] if k < i else route[k + seg]
+                        base = row_u[v]
+                        d_s1v = row_s1[v]
+                        d_s0v = row_s0[v]
+                    fwd = row_u[s0] + d_s1v - base - gain
+                    rev = row_u[s1] + d_s0v - base - gain
                     if fwd < best_delta:
                         best_delta, best_k, best_rev = fwd, k, False
                     if rev < best_delta:
@@ -146,14 +168,18 @@ def or_opt(pb, a, route, n, buf):
 
 @njit(cache=True)
 def intra(pb, a, routes, lens, finish, buf):
-    """2-opt and or-opt on robot a until neither helps; refreshes finish[a]."""
+    """2-opt and or-opt on robot a until neither helps; refreshes finish[a]. Returns a work estimate
+    (about one unit per candidate move looked at) for the local search's budget."""
     n = lens[a]
+    work = n + 1
     if n >= 2:
         moved = True
         while moved:
             moved = two_opt(pb, a, routes[a], n)
             moved = or_opt(pb, a, routes[a], n, buf) or moved
+            work += 4 * n * n
     finish[a] = _rt(pb, a, routes[a], n)
+    return work
 
 
 @njit(cache=True)
@@ -195,121 +221,298 @@ def _copy_without(route, n, i, buf):
 
 
 @njit(cache=True)
-def relocate_from(pb, src, routes, lens, finish):
-    """Best relocation of one task of robot ``src`` into another capable robot; returns the target or -1."""
-    capable = pb[7]
+def _allowed(pb, r, t):
+    """The one feasibility test of every inter-route move: may robot ``r`` do task ``t``?"""
+    return pb[7][r, t]
+
+
+@njit(cache=True)
+def index_routes(routes, lens, loc, a):
+    """``loc[0, t]``, ``loc[1, t]`` = robot and position of each task of robot ``a`` (all robots if a < 0)."""
+    lo, hi = (0, lens.shape[0]) if a < 0 else (a, a + 1)
+    for r in range(lo, hi):
+        for k in range(lens[r]):
+            t = routes[r, k]
+            loc[0, t] = r
+            loc[1, t] = k
+
+
+@njit(cache=True)
+def _insertion_delta(pb, a, route, n, pos, t):
+    """Extra distance [m] of putting task ``t`` before ``route[pos]`` (``pos == n``: at the end)."""
+    dist = pb[0]
+    if n == 0:
+        return pb[1][a, t] + pb[2][a, t] - pb[3][a]
+    if pos == 0:
+        return pb[1][a, t] + dist[t, route[0]] - pb[1][a, route[0]]
+    u = route[pos - 1]
+    if pos == n:
+        return dist[u, t] + pb[2][a, t] - pb[2][a, u]
+    return dist[u, t] + dist[t, route[pos]] - dist[u, route[pos]]
+
+
+@njit(cache=True)
+def _best_insertion_from(pb, a, route, n, j, base):
+    """:func:`planners._kernels.best_insertion` given the route's finish time ``base`` (no re-timing)."""
+    dist = pb[0]
+    best_pos = 0
+    best_delta = _insertion_delta(pb, a, route, n, 0, j)
+    row_j = dist[j]
+    for pos in range(1, n):
+        u = route[pos - 1]
+        w = route[pos]
+        delta = row_j[u] + row_j[w] - dist[u, w]
+        if delta < best_delta:
+            best_delta = delta
+            best_pos = pos
+    if n > 0:
+        delta = _insertion_delta(pb, a, route, n, n, j)
+        if delta < best_delta:
+            best_delta = delta
+            best_pos = n
+    return best_pos, base + best_delta / pb[4][a] + pb[5][j]
+
+
+@njit(cache=True)
+def relocate_from(pb, src, routes, lens, finish, loc, exhaustive):
+    """Best relocation of one task of robot ``src`` into another robot.
+
+    Granular (``exhaustive`` False): task ``t`` goes right before or after one of its
+    ``k`` nearest tasks (``pb[8]``) in another route, or into an empty robot; O(n_src k).
+    Exhaustive: every position of every robot. Candidates are screened with arc deltas.
+    Returns ``(i, r, pos, work)``: move ``routes[src, i]`` before ``routes[r, pos]``; r = -1: none.
+    """
+    neighbors = pb[8]
+    dist, dist_from_start, dist_to_end, speed, duration = pb[0], pb[1], pb[2], pb[4], pb[5]
     m = lens.shape[0]
     n = lens[src]
     best_i, best_r, best_pos = -1, -1, -1
     best_max, best_sum = np.inf, np.inf
+    work = 0
     for i in range(n):
         t = routes[src, i]
         f_src = _finish_without(pb, src, routes[src], n, i, finish[src])
+        if exhaustive:
+            for r in range(m):
+                if r == src or not _allowed(pb, r, t):
+                    continue
+                # insertion never shortens a route (triangle inequality): prune on the bound
+                if finish[r] + pb[5][t] > min(max(finish[src], finish[r]), best_max):
+                    continue
+                pos, f_r = _best_insertion_from(pb, r, routes[r], lens[r], t, finish[r])
+                work += lens[r] + 1
+                old_max = max(finish[src], finish[r])
+                new_max = max(f_src, f_r)
+                new_sum = f_src + f_r
+                if _better(new_max, new_sum, old_max, finish[src] + finish[r]) and _lt(new_max, new_sum, best_max,
+                                                                                         best_sum):
+                    best_i, best_r, best_pos, best_max, best_sum = i, r, pos, new_max, new_sum
+            continue
+        for q in range(neighbors.shape[1]):
+            v = neighbors[t, q]
+            r = loc[0, v]
+            if r == src or not _allowed(pb, r, t):
+                continue
+            work += 1
+            if finish[r] + duration[t] > min(max(finish[src], finish[r]), best_max):
+                continue
+            k = loc[1, v]
+            rr = routes[r]
+            d_tv = dist[t, v]
+            if k == 0:  # right before v
+                delta_before = dist_from_start[r, t] + d_tv - dist_from_start[r, v]
+            else:
+                delta_before = dist[rr[k - 1], t] + d_tv - dist[rr[k - 1], v]
+            if k + 1 == lens[r]:  # right after v
+                delta_after = d_tv + dist_to_end[r, t] - dist_to_end[r, v]
+            else:
+                delta_after = d_tv + dist[t, rr[k + 1]] - dist[v, rr[k + 1]]
+            old_max = max(finish[src], finish[r])
+            old_sum = finish[src] + finish[r]
+            for side in range(2):
+                f_r = finish[r] + (delta_after if side else delta_before) / speed[r] + duration[t]
+                new_max = max(f_src, f_r)
+                new_sum = f_src + f_r
+                if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
+                    best_i, best_r, best_pos, best_max, best_sum = i, r, k + side, new_max, new_sum
         for r in range(m):
-            if r == src or not capable[r, t]:
-                continue
-            # insertion never shortens a route (triangle inequality): prune on the bound
-            if finish[r] + pb[5][t] > min(max(finish[src], finish[r]), best_max):
-                continue
-            pos, f_r = _ins(pb, r, routes[r], lens[r], t)
-            new_max = max(f_src, f_r)
-            new_sum = f_src + f_r
-            if _better(new_max, new_sum, max(finish[src], finish[r]), finish[src] + finish[r]) and (
-                    new_max < best_max or (new_max == best_max and new_sum < best_sum)):
-                best_i, best_r, best_pos, best_max, best_sum = i, r, pos, new_max, new_sum
-    if best_r < 0:
-        return -1
-    t = routes[src, best_i]
-    _remove_at(routes, lens, src, best_i)
-    _insert_at(routes, lens, best_r, best_pos, t)
-    finish[src] = _rt(pb, src, routes[src], lens[src])
-    finish[best_r] = _rt(pb, best_r, routes[best_r], lens[best_r])
-    return best_r
+            if lens[r] == 0 and r != src and _allowed(pb, r, t):
+                work += 1
+                f_r = finish[r] + _insertion_delta(pb, r, routes[r], 0, 0, t) / pb[4][r] + pb[5][t]
+                new_max = max(f_src, f_r)
+                new_sum = f_src + f_r
+                if _better(new_max, new_sum, max(finish[src], finish[r]), finish[src] + finish[r]) and _lt(
+                        new_max, new_sum, best_max, best_sum):
+                    best_i, best_r, best_pos, best_max, best_sum = i, r, 0, new_max, new_sum
+    return best_i, best_r, best_pos, work + n
 
 
 @njit(cache=True)
-def swap_from(pb, src, routes, lens, finish, buf_src, buf_r):
-    """Best exchange of a task of ``src`` with a task of another robot, each re-inserted at its best
-    position; returns the other robot or -1."""
-    capable = pb[7]
-    m = lens.shape[0]
+def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r):
+    """Best exchange of a task ``t`` of ``src`` with one of its ``k`` nearest tasks ``v`` in another robot,
+    each re-inserted at its best position in its new route.
+
+    Returns ``(i, r, k, pos_in_src, pos_in_r, work)``: ``routes[src, i]`` and ``routes[r, k]`` are exchanged,
+    ``v`` going before position ``pos_in_src`` of src without ``t`` and ``t`` before ``pos_in_r`` of r
+    without ``v``; r = -1: none.
+    """
+    neighbors = pb[8]
     n = lens[src]
     best_i, best_r, best_k, best_pi, best_pk = -1, -1, -1, -1, -1
     best_max, best_sum = np.inf, np.inf
+    work = 0
     for i in range(n):
         t = routes[src, i]
         f_src_wo = _finish_without(pb, src, routes[src], n, i, finish[src])
-        _copy_without(routes[src], n, i, buf_src)
-        for r in range(m):
-            if r == src or not capable[r, t]:
+        copied = False
+        for q in range(neighbors.shape[1]):
+            v = neighbors[t, q]
+            r = loc[0, v]
+            if r == src or not _allowed(pb, r, t) or not _allowed(pb, src, v):
                 continue
+            work += 1
+            k = loc[1, v]
+            nr = lens[r]
             old_max = max(finish[src], finish[r])
             old_sum = finish[src] + finish[r]
-            nr = lens[r]
-            for k in range(nr):
-                u = routes[r, k]
-                if not capable[src, u]:
-                    continue
-                # lower bounds from the removals (insertion never shortens a route)
-                bound = min(old_max, best_max)
-                if f_src_wo + pb[5][u] > bound or _finish_without(pb, r, routes[r], nr, k, finish[r]) + pb[5][t] > bound:
-                    continue
-                p_src, f_src = _ins(pb, src, buf_src, n - 1, u)
-                if f_src >= old_max and f_src >= best_max:
-                    continue
-                _copy_without(routes[r], nr, k, buf_r)
-                p_r, f_r = _ins(pb, r, buf_r, nr - 1, t)
-                new_max = max(f_src, f_r)
-                new_sum = f_src + f_r
-                if _better(new_max, new_sum, old_max, old_sum) and (
-                        new_max < best_max or (new_max == best_max and new_sum < best_sum)):
-                    best_i, best_r, best_k, best_pi, best_pk = i, r, k, p_src, p_r
-                    best_max, best_sum = new_max, new_sum
-    if best_r < 0:
-        return -1
-    t = routes[src, best_i]
-    u = routes[best_r, best_k]
-    _remove_at(routes, lens, src, best_i)
-    _insert_at(routes, lens, src, best_pi, u)
-    _remove_at(routes, lens, best_r, best_k)
-    _insert_at(routes, lens, best_r, best_pk, t)
-    finish[src] = _rt(pb, src, routes[src], lens[src])
-    finish[best_r] = _rt(pb, best_r, routes[best_r], lens[best_r])
-    return best_r
+            # lower bounds from the removals (insertion never shortens a route)
+            bound = min(old_max, best_max)
+            rr = routes[r]
+            if nr == 1:
+                f_r_wo = pb[6][r] + pb[3][r] / pb[4][r]
+            else:  # _finish_without(pb, r, rr, nr, k, finish[r]) written out (a call costs more than this)
+                if k == 0:
+                    gain = pb[1][r, v] + pb[0][v, rr[1]] - pb[1][r, rr[1]]
+                elif k == nr - 1:
+                    gain = pb[0][rr[k - 1], v] + pb[2][r, v] - pb[2][r, rr[k - 1]]
+                else:
+                    gain = pb[0][rr[k - 1], v] + pb[0][v, rr[k + 1]] - pb[0][rr[k - 1], rr[k + 1]]
+                f_r_wo = finish[r] - gain / pb[4][r] - pb[5][v]
+            if f_src_wo + pb[5][v] > bound or f_r_wo + pb[5][t] > bound:
+                continue
+            if not copied:
+                _copy_without(routes[src], n, i, buf_src)
+                copied = True
+            p_src, f_src = _best_insertion_from(pb, src, buf_src, n - 1, v, f_src_wo)
+            work += n
+            if f_src >= old_max and f_src >= best_max:
+                continue
+            _copy_without(routes[r], nr, k, buf_r)
+            p_r, f_r = _best_insertion_from(pb, r, buf_r, nr - 1, t, f_r_wo)
+            work += 2 * nr
+            new_max = max(f_src, f_r)
+            new_sum = f_src + f_r
+            if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
+                best_i, best_r, best_k, best_pi, best_pk = i, r, k, p_src, p_r
+                best_max, best_sum = new_max, new_sum
+    return best_i, best_r, best_k, best_pi, best_pk, work + n
 
 
 @njit(cache=True)
-def local_search(pb, routes, lens, finish, dirty, buf_a, buf_b, swap_sources):
-    """Variable-neighbourhood descent focused on the longest route.
+def _commit(pb, src, r, routes, lens, finish, keep_src, keep_r):
+    """Keep the move just applied to robots ``src`` and ``r`` if their exact finish times pass the acceptance
+    test against the old ones; otherwise restore ``keep_src`` / ``keep_r`` (copies of the old routes)."""
+    old_max = max(finish[src], finish[r])
+    old_sum = finish[src] + finish[r]
+    f_src = _rt(pb, src, routes[src], lens[src])
+    f_r = _rt(pb, r, routes[r], lens[r])
+    if _better(max(f_src, f_r), f_src + f_r, old_max, old_sum):
+        finish[src] = f_src
+        finish[r] = f_r
+        return True
+    lens[src] = keep_src[0]
+    routes[src, :lens[src]] = keep_src[1:1 + lens[src]]
+    lens[r] = keep_r[0]
+    routes[r, :lens[r]] = keep_r[1:1 + lens[r]]
+    return False
 
-    Every route flagged in ``dirty`` (m,) bool is first made 2-opt / or-opt optimal; then, repeatedly, robots are taken
-    longest first and the first one with an improving inter-route relocate (else swap)
-    gets it, after which the two touched routes are re-optimised internally. Stops when
-    no robot has an improving move. Returns the number of inter-route moves made.
+
+@njit(cache=True)
+def _keep(routes, lens, a, keep):
+    keep[0] = lens[a]
+    keep[1:1 + lens[a]] = routes[a, :lens[a]]
+
+
+@njit(cache=True)
+def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, keep_b, budget):
+    """Variable-neighbourhood descent focused on the longest route, resumable.
+
+    Every route flagged in ``dirty`` (m,) bool is made 2-opt / or-opt optimal (and unflagged);
+    then, repeatedly, robots are taken longest first and the first one with an improving move
+    gets it: a granular relocate (:func:`relocate_from`); for the longest robot, else a granular
+    swap (:func:`swap_from`), else an exhaustive relocate. Each move is checked with exact finish
+    times before it is kept (:func:`_commit`) and flags its two routes dirty. When no robot has an
+    improving move, the dirty routes are re-optimised internally and the search goes on; it
+    stops when that changes nothing. Intra-route search is deferred this way because it costs
+    O(n_route^2) and dominated the run time when done after every move. The search also stops,
+    between steps, once ``budget`` work units (about one per candidate looked at) are spent:
+    the solution is then valid (exact ``finish``) and calling again resumes.
+    ``loc`` (2, p), ``buf_*`` (p + 1,) and ``keep_*`` (p + 1,) are scratch.
+    Returns ``(moves made, converged, work spent)``.
     """
     m = lens.shape[0]
-    for a in range(m):
-        if dirty[a]:
-            intra(pb, a, routes, lens, finish, buf_a)
+    work = 0
     moves = 0
+    intra_first = True
+    index_routes(routes, lens, loc, -1)
     while True:
+        if work >= budget:
+            return moves, False, work
+        if intra_first:
+            for a in range(m):
+                if dirty[a]:
+                    if work >= budget:
+                        return moves, False, work
+                    work += intra(pb, a, routes, lens, finish, buf_a)
+                    index_routes(routes, lens, loc, a)
+                    dirty[a] = False
+            intra_first = False
         order = np.argsort(-finish, kind="mergesort")
         moved = False
         for s in range(m):
             src = order[s]
             if lens[src] == 0:
                 continue
-            r = relocate_from(pb, src, routes, lens, finish)
-            if r < 0 and s < swap_sources:
-                r = swap_from(pb, src, routes, lens, finish, buf_a, buf_b)
+            i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, False)
+            work += w
+            if r < 0 and s == 0:
+                i, r, k, pi, pk, w = swap_from(pb, src, routes, lens, finish, loc, buf_a, buf_b)
+                work += w
+                if r >= 0:
+                    _keep(routes, lens, src, keep_a)
+                    _keep(routes, lens, r, keep_b)
+                    t = routes[src, i]
+                    v = routes[r, k]
+                    _remove_at(routes, lens, src, i)
+                    _insert_at(routes, lens, src, pi, v)
+                    _remove_at(routes, lens, r, k)
+                    _insert_at(routes, lens, r, pk, t)
+                    if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b):
+                        r = -1
+                    pos = -1
+                if r < 0:
+                    i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, True)
+                    work += w
+            if r >= 0 and pos >= 0:
+                _keep(routes, lens, src, keep_a)
+                _keep(routes, lens, r, keep_b)
+                t = routes[src, i]
+                _remove_at(routes, lens, src, i)
+                _insert_at(routes, lens, r, pos, t)
+                if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b):
+                    r = -1
             if r >= 0:
-                intra(pb, src, routes, lens, finish, buf_a)
-                intra(pb, r, routes, lens, finish, buf_a)
+                dirty[src] = True
+                dirty[r] = True
+                index_routes(routes, lens, loc, src)
+                index_routes(routes, lens, loc, r)
                 moved = True
                 moves += 1
                 break
         if not moved:
-            return moves
+            if not dirty.any():
+                return moves, True, work
+            intra_first = True  # inter-route moves exhausted: re-optimise the routes they touched, then again
 
 
 # ----------------------------------------------------------------------------- mutations
@@ -536,48 +739,43 @@ def _is_duplicate(pop_span, pop_sum, span, total):
 
 
 @njit(cache=True)
-def improve_all(pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, buf_a, buf_b, swap_sources):
-    """Local search on every individual; refreshes their scores."""
-    dirty = np.ones(pop_lens.shape[1], dtype=np.bool_)
-    for k in range(pop_routes.shape[0]):
-        local_search(pb, pop_routes[k], pop_lens[k], pop_finish[k], dirty, buf_a, buf_b, swap_sources)
-        pop_span[k], pop_sum[k] = _score(pop_finish[k])
+def make_child(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, max_mutations, max_removed,
+               child_routes, child_lens, child_finish, dirty, buf, removed, where):
+    """A child: binary-tournament parent, 1..``max_mutations`` mutations; ``dirty`` flags the routes
+    the mutations changed (only those need intra-route search)."""
+    size = pop_routes.shape[0]
+    m = child_lens.shape[0]
+    i = rng.integers(0, size)
+    j = rng.integers(0, size)
+    par = j if _lt(pop_span[j], pop_sum[j], pop_span[i], pop_sum[i]) else i
+    child_routes[:, :] = pop_routes[par]
+    child_lens[:] = pop_lens[par]
+    child_finish[:] = pop_finish[par]
+    mutate(rng, pb, child_routes, child_lens, child_finish, 1 + rng.integers(0, max_mutations), max_removed,
+           buf, removed, where)
+    for a in range(m):
+        dirty[a] = child_lens[a] != pop_lens[par, a]
+        for k in range(child_lens[a]):
+            if dirty[a]:
+                break
+            dirty[a] = child_routes[a, k] != pop_routes[par, a, k]
 
 
 @njit(cache=True)
-def generation(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, max_mutations, max_removed,
-               child_routes, child_lens, child_finish, buf_a, buf_b, removed, where, swap_sources):
-    """One steady-state generation: ``population`` children, each from a binary-tournament parent, 1..
-    ``max_mutations`` mutations, then local search; a child replaces the worst individual when it is
-    better and not a duplicate (same makespan and finish-time sum). Returns the number of children."""
+def offer_child(pop_routes, pop_lens, pop_finish, pop_span, pop_sum, child_routes, child_lens, child_finish):
+    """Steady-state replacement: the child replaces the worst individual when it is better and not a
+    duplicate (same makespan and finish-time sum). Returns True when it did."""
     size = pop_routes.shape[0]
-    m = child_lens.shape[0]
-    dirty = np.zeros(m, dtype=np.bool_)
-    for _ in range(size):
-        i = rng.integers(0, size)
-        j = rng.integers(0, size)
-        par = j if _lt(pop_span[j], pop_sum[j], pop_span[i], pop_sum[i]) else i
-        child_routes[:, :] = pop_routes[par]
-        child_lens[:] = pop_lens[par]
-        child_finish[:] = pop_finish[par]
-        mutate(rng, pb, child_routes, child_lens, child_finish, 1 + rng.integers(0, max_mutations), max_removed,
-               buf_a, removed, where)
-        for a in range(m):  # only routes the mutations changed need intra-route search
-            dirty[a] = child_lens[a] != pop_lens[par, a]
-            for k in range(child_lens[a]):
-                if dirty[a]:
-                    break
-                dirty[a] = child_routes[a, k] != pop_routes[par, a, k]
-        local_search(pb, child_routes, child_lens, child_finish, dirty, buf_a, buf_b, swap_sources)
-        span, total = _score(child_finish)
-        worst = 0
-        for k in range(1, size):
-            if _lt(pop_span[worst], pop_sum[worst], pop_span[k], pop_sum[k]):
-                worst = k
-        if _lt(span, total, pop_span[worst], pop_sum[worst]) and not _is_duplicate(pop_span, pop_sum, span, total):
-            pop_routes[worst] = child_routes
-            pop_lens[worst] = child_lens
-            pop_finish[worst] = child_finish
-            pop_span[worst] = span
-            pop_sum[worst] = total
-    return size
+    span, total = _score(child_finish)
+    worst = 0
+    for k in range(1, size):
+        if _lt(pop_span[worst], pop_sum[worst], pop_span[k], pop_sum[k]):
+            worst = k
+    if _lt(span, total, pop_span[worst], pop_sum[worst]) and not _is_duplicate(pop_span, pop_sum, span, total):
+        pop_routes[worst] = child_routes
+        pop_lens[worst] = child_lens
+        pop_finish[worst] = child_finish
+        pop_span[worst] = span
+        pop_sum[worst] = total
+        return True
+    return False

@@ -11,13 +11,16 @@ The planner users should pick. Design:
   cheapest min-max insertions (tasks in random order, each put where it finishes
   earliest). Every individual is then local-searched.
 - **Local search** (:func:`planners._memetic_kernels.local_search`): 2-opt and or-opt
-  (segments of 1-3 tasks, possibly reversed) inside every route; then, longest route
-  first, the best inter-route *relocate* of one task, else (from the longest route only,
-  :data:`SWAP_SOURCES`) the best *swap* of two tasks (each re-inserted at its cheapest
-  position), followed by 2-opt / or-opt of the two touched routes, until no robot has an
-  improving move. A move is accepted when it
+  (segments of 1-3 tasks, possibly reversed) inside every route; then, longest route first,
+  an improving inter-route *relocate* of one task, else (from the longest route only) a
+  *swap* of two tasks (each re-inserted at its cheapest position), else an exhaustive
+  relocate from the longest route, until no robot has an improving move; the routes those
+  moves touched are then re-optimised internally and the search goes on. Inter-route moves
+  are **granular** (HGS-CVRP style): a task only goes next to one of its :data:`NEIGHBORS`
+  nearest tasks (:func:`candidate_lists`) or into an empty robot, and only swaps with one
+  of them, so a pass costs O(n k) instead of O(n^2). A move is accepted when it
   lowers the larger finish time of the routes it touches, or keeps it and lowers their
-  sum: the makespan never rises.
+  sum, checked on exact finish times: the makespan never rises.
 - **Generation** (steady state): ``population`` children, each from a binary-tournament
   parent with 1-3 mutations drawn uniformly from the paper's four (task swap, task insert,
   agent shrink, agent grow) plus inversion and ruin-and-recreate (remove a task and its
@@ -27,11 +30,13 @@ The planner users should pick. Design:
 - **Guarantees**: the greedy plan and the warm start are in the initial population, local
   search never worsens them and the best individual is never replaced, so the result is
   never worse than greedy nor than the warm start.
-- **Budget**: default 10 individuals x 25 generations (about 2 s of CPU at n=150, m=10 on one core
-  of the development machine). ``generations`` overrides the count; ``time_limit_s``
-  caps wall time, checked between generations (with a time limit and no ``generations``
-  the search runs until the limit; the initial population's local search always
-  completes, so a very small limit can be overrun by that much).
+- **Budget**: default 10 individuals x 100 generations (about 0.7 s of CPU at n=150, m=10 on one
+  core of the development machine; before the granular local search, 25 generations took 2 s
+  and gave plans no better). ``generations`` overrides the count; ``time_limit_s`` caps wall
+  time (with a time limit and no ``generations`` the search runs until the limit). The limit
+  holds inside the initial population too: individuals are built and improved one at a time,
+  the local search returns every :data:`LS_CHUNK_WORK` units of work to check the clock, and
+  slots not reached copy the best individual so far.
 - **Determinism**: all random draws come from one ``numpy.random.Generator`` made from
   ``seed``; without a time limit the same seed gives the same plan in any process. With
   a time limit the number of generations, and so the plan, depends on machine speed.
@@ -57,15 +62,40 @@ from planners.greedy import greedy_flat
 from planners.problem import Plan, PlanningState, ProblemArrays, make_plan, tiny_state
 
 DEFAULT_POPULATION = 10
-DEFAULT_GENERATIONS = 25
+DEFAULT_GENERATIONS = 100
 MAX_MUTATIONS = 3
-SWAP_SOURCES = 1  # inter-route swaps are tried from the longest route only (relocations from every route)
+NEIGHBORS = 16  # granular neighbourhoods: inter-route moves put a task next to one of its k nearest tasks
+LS_CHUNK_WORK = 200_000  # with a time limit, the local search returns to check the clock after this much work
 _UNLIMITED_GENERATIONS = 10**9
+_UNLIMITED_WORK = 2**62
 
 
-def _problem_tuple(arr: ProblemArrays) -> tuple:
+def candidate_lists(dist_tt: np.ndarray, k: int = NEIGHBORS) -> np.ndarray:
+    """(p, min(k, p - 1)) int64: each task's k nearest other tasks, ordered by (distance, index).
+
+    Exactly the first k of each row sorted by (distance, index), in O(p^2) time: a partition
+    gives the k-th distance, ties at it go to the lower indices.
+    """
+    p = dist_tt.shape[0]
+    k = min(k, p - 1)
+    if k <= 0:
+        return np.zeros((p, 0), dtype=np.int64)
+    d = dist_tt.copy()
+    np.fill_diagonal(d, np.inf)
+    kth = np.partition(d, k - 1, axis=1)[:, k - 1:k]
+    below = d < kth
+    tied = d == kth
+    need = k - below.sum(axis=1, keepdims=True)
+    chosen = below | (tied & (np.cumsum(tied, axis=1) <= need))
+    idx = np.nonzero(chosen)[1].reshape(p, k)
+    rows = np.arange(p)[:, None]
+    order = np.lexsort((idx, d[rows, idx]), axis=1)
+    return np.ascontiguousarray(idx[rows, order], dtype=np.int64)
+
+
+def _problem_tuple(arr: ProblemArrays, neighbors: np.ndarray) -> tuple:
     return (arr.dist_tt, arr.dist_from_start, arr.dist_to_end, arr.empty_cost, arr.speed, arr.duration, arr.ready,
-            arr.capable)
+            arr.capable, neighbors)
 
 
 def _to_matrix(flat: np.ndarray, lengths: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray]:
@@ -86,13 +116,38 @@ def _warm_up(constrained: bool = False) -> None:
            warm_start=None)
 
 
+class _LocalSearch:
+    """Scratch arrays and the clock of one run's local searches."""
+
+    def __init__(self, pb: tuple, m: int, p: int, deadline: float | None):
+        self.pb = pb
+        self.deadline = deadline
+        self.budget = _UNLIMITED_WORK if deadline is None else LS_CHUNK_WORK
+        self.loc = np.zeros((2, p), dtype=np.int64)
+        self.bufs = [np.zeros(p + 1, dtype=np.int64) for _ in range(4)]
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and time.perf_counter() >= self.deadline
+
+    def run(self, routes: np.ndarray, lens: np.ndarray, finish: np.ndarray, dirty: np.ndarray) -> bool:
+        """Local search until converged (True) or out of time (False; the solution is still valid)."""
+        while True:
+            _, converged, _ = mk.local_search(self.pb, routes, lens, finish, dirty, self.loc, *self.bufs, self.budget)
+            if converged:
+                return True
+            if self.out_of_time():
+                return False
+
+
 def _search(state: PlanningState, rng: np.random.Generator, *, population: int, generations: int,
             time_limit_s: float | None, warm_start) -> tuple[np.ndarray, np.ndarray, int, int, np.ndarray]:
     """Run the memetic search; returns (flat, lengths, generations done, evaluations, history)."""
     t0 = time.perf_counter()
+    deadline = None if time_limit_s is None else t0 + float(time_limit_s)
     arr = state.arrays
-    pb = _problem_tuple(arr)
     m, p = arr.capable.shape
+    pb = _problem_tuple(arr, candidate_lists(arr.dist_tt))
+    ls = _LocalSearch(pb, m, p, deadline)
     pop_routes = np.zeros((population, m, p), dtype=np.int64)
     pop_lens = np.zeros((population, m), dtype=np.int64)
     pop_finish = np.zeros((population, m))
@@ -107,12 +162,25 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
         flat, lengths = state.to_flat(warm_start)
         if state.makespan(warm_start) < state.makespan(state.from_flat(*greedy_flat(arr))):
             pop_routes[0], pop_lens[0] = _to_matrix(flat, lengths, p)
-    for k in range(first_random, population):
-        mk.random_insertion(rng, pb, pop_routes[k], pop_lens[k], pop_finish[k])
-    buf_a = np.zeros(p + 1, dtype=np.int64)
-    buf_b = np.zeros(p + 1, dtype=np.int64)
-    mk.improve_all(pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, buf_a, buf_b, SWAP_SOURCES)
-    evaluations = population
+    dirty = np.ones(m, dtype=np.bool_)
+    built = 0
+    for k in range(population):  # build and improve one individual at a time, so the clock can stop it
+        if k >= first_random:
+            mk.random_insertion(rng, pb, pop_routes[k], pop_lens[k], pop_finish[k])
+        else:
+            for a in range(m):
+                pop_finish[k, a] = mk._rt(pb, a, pop_routes[k, a], pop_lens[k, a])
+        dirty[:] = True
+        ls.run(pop_routes[k], pop_lens[k], pop_finish[k], dirty)
+        pop_span[k], pop_sum[k] = pop_finish[k].max(), pop_finish[k].sum()
+        built = k + 1
+        if ls.out_of_time():
+            break
+    for k in range(built, population):  # out of time: the rest copy the best so far
+        best = int(np.lexsort((pop_sum[:built], pop_span[:built]))[0])
+        pop_routes[k], pop_lens[k], pop_finish[k] = pop_routes[best], pop_lens[best], pop_finish[best]
+        pop_span[k], pop_sum[k] = pop_span[best], pop_sum[best]
+    evaluations = built
     history = []
     child_routes = np.zeros((m, p), dtype=np.int64)
     child_lens = np.zeros(m, dtype=np.int64)
@@ -121,13 +189,19 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
     where = np.zeros(p, dtype=np.int64)
     max_removed = max(3, p // 8)
     done = 0
-    if p > 0:
-        for _ in range(generations):
-            if time_limit_s is not None and time.perf_counter() - t0 >= time_limit_s:
+    stopped = ls.out_of_time()
+    while p > 0 and done < generations and not stopped:
+        for _ in range(population):
+            if ls.out_of_time():
+                stopped = True
                 break
-            evaluations += mk.generation(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, MAX_MUTATIONS,
-                                         max_removed, child_routes, child_lens, child_finish, buf_a, buf_b, removed,
-                                         where, SWAP_SOURCES)
+            mk.make_child(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, MAX_MUTATIONS, max_removed,
+                          child_routes, child_lens, child_finish, dirty, ls.bufs[0], removed, where)
+            ls.run(child_routes, child_lens, child_finish, dirty)
+            mk.offer_child(pop_routes, pop_lens, pop_finish, pop_span, pop_sum, child_routes, child_lens,
+                           child_finish)
+            evaluations += 1
+        else:
             done += 1
             history.append(pop_span.min())
     best = int(np.lexsort((pop_sum, pop_span))[0])

@@ -15,7 +15,7 @@ from glocal_env.scenario import Scenario, generate_scenario
 from planners import _memetic_kernels as mk
 from planners import plan
 from planners.greedy import plan_greedy
-from planners.memetic import _problem_tuple, _to_matrix, plan_memetic
+from planners.memetic import _problem_tuple, _to_matrix, candidate_lists, plan_memetic
 from planners.problem import PlanningState
 from tests.reference import exact_min_max, naive_finish_times
 
@@ -92,7 +92,7 @@ def test_plans_are_feasible_and_correctly_evaluated(n, m, k, seed, route_end, re
 
 def _solution(state: PlanningState, seed: int):
     arr = state.arrays
-    pb = _problem_tuple(arr)
+    pb = _problem_tuple(arr, candidate_lists(arr.dist_tt, 3))
     m, p = arr.capable.shape
     routes, lens = _to_matrix(np.zeros(0, np.int64), np.zeros(m, np.int64), p)
     finish = np.zeros(m)
@@ -120,7 +120,6 @@ def test_each_mutation_and_local_search_keeps_feasibility(n, m, seed, kind, rout
     rng = np.random.default_rng(seed + 1)
     p = state.n_pending
     buf = np.zeros(p + 1, np.int64)
-    buf2 = np.zeros(p + 1, np.int64)
     before = finish.max()
     if kind == 0:
         mk.mutate_swap(rng, pb, routes, lens)
@@ -139,7 +138,8 @@ def test_each_mutation_and_local_search_keeps_feasibility(n, m, seed, kind, rout
             finish[a] = mk._rt(pb, a, routes[a], lens[a])
         _check_solution(state, routes, lens, finish)
         before = finish.max()
-    mk.local_search(pb, routes, lens, finish, np.ones(m, bool), buf, buf2, m)
+    scratch = [np.zeros(p + 1, np.int64) for _ in range(4)]
+    mk.local_search(pb, routes, lens, finish, np.ones(m, bool), np.zeros((2, p), np.int64), *scratch, 2**62)
     _check_solution(state, routes, lens, finish)
     assert finish.max() <= before + 1e-9
 
@@ -176,6 +176,20 @@ def test_warm_start_is_never_worse() -> None:
         assert again.makespan_s <= strong.makespan_s + 1e-9
 
 
+def test_time_limit_holds_even_inside_the_initial_local_search() -> None:
+    """n = 500: the initial population alone takes longer than 0.5 s, so the limit must cut into it.
+
+    The issue's bound is 1.1 T + 0.2 s; the assertion allows 0.3 s more for a loaded shared machine
+    (before the local search became interruptible this run took several seconds).
+    """
+    state = PlanningState.initial(generate_scenario(500, 33, seed=12))
+    _ = state.arrays  # the distance matrices are the state's, computed once; the limit counts from here
+    result = plan_memetic(state, seed=0, time_limit_s=0.5)
+    assert result.seconds <= 1.1 * 0.5 + 0.2 + 0.3
+    _assert_feasible(state, result.routes)
+    assert result.makespan_s <= plan_greedy(state).makespan_s + 1e-9
+
+
 def test_time_limit_stops_early_and_bad_budgets_raise() -> None:
     state = PlanningState.initial(generate_scenario(60, 5, seed=1))
     result = plan_memetic(state, seed=0, time_limit_s=0.05)
@@ -193,3 +207,16 @@ def test_no_pending_tasks() -> None:
     state = PlanningState(sc, np.zeros(0, np.int64), sc.agent_start_m, np.zeros(2), np.ones(2, bool))
     result = plan_memetic(state)
     assert all(len(r) == 0 for r in result.routes) and result.makespan_s == 0.0
+
+
+@settings(max_examples=25, deadline=None)
+@given(p=st.integers(1, 40), k=st.integers(1, 20), grid=st.integers(1, 6), seed=st.integers(0, 10**6))
+def test_candidate_lists_are_the_brute_force_k_nearest(p, k, grid, seed) -> None:
+    """Small integer grids make many ties: order is (distance, index), exactly as a full sort gives."""
+    pts = np.random.default_rng(seed).integers(0, grid, size=(p, 2)).astype(float)
+    dist = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1))
+    got = candidate_lists(dist, k)
+    assert got.shape == (p, min(k, p - 1))
+    for t in range(p):
+        brute = sorted((dist[t, j], j) for j in range(p) if j != t)[:min(k, p - 1)]
+        assert got[t].tolist() == [j for _, j in brute]
