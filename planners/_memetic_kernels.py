@@ -779,3 +779,33 @@ def offer_child(pop_routes, pop_lens, pop_finish, pop_span, pop_sum, child_route
         pop_sum[worst] = total
         return True
     return False
+
+
+@njit(cache=True)
+def nearest_tasks(dist_tt, k):
+    """(p, k) int64: for each task its ``k`` (< p) nearest other tasks by (distance, index), nearest first.
+
+    One pass per row keeping a sorted list of the best ``k`` so far: O(p^2) comparisons, O(p k) inserts.
+    """
+    p = dist_tt.shape[0]
+    out = np.empty((p, k), dtype=np.int64)
+    best = np.empty(k)
+    for t in range(p):
+        row = dist_tt[t]
+        filled = 0
+        for j in range(p):
+            if j == t:
+                continue
+            d = row[j]
+            if filled == k and d >= best[k - 1]:  # j ascending: an equal distance loses to the earlier index
+                continue
+            at = filled if filled < k else k - 1
+            while at > 0 and best[at - 1] > d:
+                best[at] = best[at - 1]
+                out[t, at] = out[t, at - 1]
+                at -= 1
+            best[at] = d
+            out[t, at] = j
+            if filled < k:
+                filled += 1
+    return out

@@ -35,9 +35,33 @@ from planners.problem import (
 
 
 @njit(cache=True)
+def _top_two(cost, j):
+    """(best, second best, robot of best) of column ``j`` of ``cost`` (m, p), robots scanned in order."""
+    f1 = np.inf
+    f2 = np.inf
+    a1 = -1
+    for a in range(cost.shape[0]):
+        c = cost[a, j]
+        if c < f1:
+            f2 = f1
+            f1 = c
+            a1 = a
+        elif c < f2:
+            f2 = c
+    return f1, f2, a1
+
+
+@njit(cache=True)
 def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration, ready, capable):
     """Returns (flat, lengths, work): routes as concatenated local indices, per-robot lengths, and
-    :data:`WORK_UNIT` steps (insertion positions evaluated + regret-table entries read)."""
+    :data:`WORK_UNIT` steps (insertion positions evaluated + regret-table entries read).
+
+    Each task's best and second-best finish times are cached and re-scanned over the robots only
+    when the robot that just changed was among them or now enters them: the same choices as
+    re-scanning every task at every step, in O(p m) less time per step. ``work`` still counts the
+    plain algorithm's steps (m table entries per task and step), so the ``work`` latency model
+    keeps its calibration and its results.
+    """
     m, p = capable.shape
     work = 0
     routes = np.zeros((m, p), dtype=np.int64)
@@ -50,6 +74,11 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
                 pos[a, j], cost[a, j] = _kernels.best_insertion(a, routes[a], 0, j, dist_tt, dist_from_start, dist_to_end,
                                                                empty_cost, speed, duration, ready)
                 work += 1
+    first = np.empty(p)
+    second = np.empty(p)
+    first_robot = np.empty(p, dtype=np.int64)
+    for j in range(p):
+        first[j], second[j], first_robot[j] = _top_two(cost, j)
     assigned = np.zeros(p, dtype=np.bool_)
     for _ in range(p):
         best_j = -1
@@ -60,20 +89,11 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
             if assigned[j]:
                 continue
             work += m
-            f1 = np.inf
-            f2 = np.inf
-            a1 = -1
-            for a in range(m):
-                c = cost[a, j]
-                if c < f1:
-                    f2 = f1
-                    f1 = c
-                    a1 = a
-                elif c < f2:
-                    f2 = c
+            f1 = first[j]
+            f2 = second[j]
             regret = f2 - f1 if f2 < np.inf else np.inf
             if best_j < 0 or regret > best_regret or (regret == best_regret and f1 > best_first):
-                best_j, best_regret, best_first, best_a = j, regret, f1, a1
+                best_j, best_regret, best_first, best_a = j, regret, f1, first_robot[j]
         j, a = best_j, best_a
         at = pos[a, j]
         n = lengths[a]
@@ -82,11 +102,36 @@ def regret_insertion(dist_tt, dist_from_start, dist_to_end, empty_cost, speed, d
         routes[a, at] = j
         lengths[a] = n + 1
         assigned[j] = True
+        # Re-score robot a's column: _kernels.best_insertion written out with the route's time computed once
+        # (same operations, so the same values; a call per task costs more than the insertion itself).
+        route = routes[a]
+        n = lengths[a]
+        base = _kernels.route_time(a, route, n, dist_tt, dist_from_start, dist_to_end, empty_cost, speed, duration,
+                                   ready)
+        first_task = route[0]
+        last = route[n - 1]
         for k in range(p):
             if not assigned[k] and capable[a, k]:
-                pos[a, k], cost[a, k] = _kernels.best_insertion(a, routes[a], lengths[a], k, dist_tt, dist_from_start,
-                                                               dist_to_end, empty_cost, speed, duration, ready)
-                work += lengths[a] + 1
+                was_top = first_robot[k] == a or cost[a, k] <= second[k]
+                row = dist_tt[k]
+                best_pos = 0
+                best_delta = dist_from_start[a, k] + row[first_task] - dist_from_start[a, first_task]
+                for at in range(1, n):
+                    u = route[at - 1]
+                    w = route[at]
+                    delta = row[u] + row[w] - dist_tt[u, w]
+                    if delta < best_delta:
+                        best_delta = delta
+                        best_pos = at
+                delta = row[last] + dist_to_end[a, k] - dist_to_end[a, last]
+                if delta < best_delta:
+                    best_delta = delta
+                    best_pos = n
+                pos[a, k] = best_pos
+                cost[a, k] = base + best_delta / speed[a] + duration[k]
+                work += n + 1
+                if was_top or cost[a, k] <= second[k]:
+                    first[k], second[k], first_robot[k] = _top_two(cost, k)
     flat = np.empty(p, dtype=np.int64)
     at = 0
     for a in range(m):

@@ -71,26 +71,12 @@ _UNLIMITED_WORK = 2**62
 
 
 def candidate_lists(dist_tt: np.ndarray, k: int = NEIGHBORS) -> np.ndarray:
-    """(p, min(k, p - 1)) int64: each task's k nearest other tasks, ordered by (distance, index).
-
-    Exactly the first k of each row sorted by (distance, index), in O(p^2) time: a partition
-    gives the k-th distance, ties at it go to the lower indices.
-    """
+    """(p, min(k, p - 1)) int64: each task's k nearest other tasks, ordered by (distance, index)."""
     p = dist_tt.shape[0]
     k = min(k, p - 1)
     if k <= 0:
         return np.zeros((p, 0), dtype=np.int64)
-    d = dist_tt.copy()
-    np.fill_diagonal(d, np.inf)
-    kth = np.partition(d, k - 1, axis=1)[:, k - 1:k]
-    below = d < kth
-    tied = d == kth
-    need = k - below.sum(axis=1, keepdims=True)
-    chosen = below | (tied & (np.cumsum(tied, axis=1) <= need))
-    idx = np.nonzero(chosen)[1].reshape(p, k)
-    rows = np.arange(p)[:, None]
-    order = np.lexsort((idx, d[rows, idx]), axis=1)
-    return np.ascontiguousarray(idx[rows, order], dtype=np.int64)
+    return mk.nearest_tasks(np.ascontiguousarray(dist_tt), k)
 
 
 def _problem_tuple(arr: ProblemArrays, neighbors: np.ndarray) -> tuple:

@@ -68,7 +68,14 @@ class PrecedenceArrays(NamedTuple):
 
 
 def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=-1))
+    """(len(a), len(b)) Euclidean distances between 2-D points; the same values as
+    ``sqrt(((a[:, None] - b[None]) ** 2).sum(-1))`` without its (len(a), len(b), 2) temporary."""
+    dx = a[:, None, 0] - b[None, :, 0]
+    dy = a[:, None, 1] - b[None, :, 1]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return np.sqrt(dx, out=dx)
 
 
 @dataclass(frozen=True, eq=False)
