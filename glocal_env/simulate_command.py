@@ -49,6 +49,9 @@ def add_parser(subparsers: Any) -> None:
                         "(default: the paper's GA, population 500, 5000 generations; greedy is instant)")
     p.add_argument("--initial-planner", default=None, metavar="NAME[:POPxGEN]",
                    help="planner of the initial plan, e.g. ga:500x5000 (default: --planner)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="wall-clock cap of every planner run, initial plan included [s] (default none; makes "
+                        "results machine-dependent)")
     p.add_argument("--planner-latency", type=float, default=None, metavar="SECONDS",
                    help=f"ticks a re-plan takes with --latency-model fixed, in seconds of tick_s "
                         f"(default {MissionConfig.planner_latency_s:g})")
@@ -89,6 +92,12 @@ def _env_config(args: argparse.Namespace) -> dict[str, Any]:
                 "ticks_per_work": args.ticks_per_work, "ticks_per_second": args.ticks_per_second,
                 "insertion": args.insertion, "reply_model": args.reply_model, "replan": args.replan}
     config.update({k: v for k, v in optional.items() if v is not None})
+    if args.time_limit is not None:
+        from planners import as_config
+
+        for key in ("planner", "initial_planner"):
+            if key == "planner" or key in config:
+                config[key] = as_config(config.get(key, MissionConfig.planner)).with_(time_limit_s=args.time_limit)
     return config
 
 
