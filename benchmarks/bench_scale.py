@@ -12,7 +12,7 @@ instances, open routes) and each planner row it prints wall seconds, CPU seconds
 - ``memetic``: its default budget (10 x 100 generations, no time limit), and with each time limit of
   ``--limits`` [s] (no generation cap); ``overrun`` = wall / limit - 1 and ``bound ok`` checks the
   issue's bound wall <= 1.1 limit + 0.2 s;
-- ``ortools`` with each time limit of ``--limits`` (skip with ``--no-ortools``).
+- ``ortools`` with each time limit of ``--ortools-limits`` (default ``--limits``; skip with ``--no-ortools``).
 
 Every run's ``seconds`` is the planner's own wall time (the state's distance matrices are computed
 before, once per instance, as the simulator's re-plans do); CPU seconds are this process's
@@ -92,7 +92,8 @@ def bench_planners(args: argparse.Namespace, rows: list[dict]) -> None:
         configs.append(("memetic default", PlannerConfig("memetic"), None))
         configs += [(f"memetic {t:g} s", PlannerConfig("memetic", time_limit_s=t), t) for t in args.limits]
         if not args.no_ortools:
-            configs += [(f"ortools {t:g} s", PlannerConfig("ortools", time_limit_s=t), t) for t in args.limits]
+            limits = args.limits if args.ortools_limits is None else args.ortools_limits
+            configs += [(f"ortools {t:g} s", PlannerConfig("ortools", time_limit_s=t), t) for t in limits]
         for label, cfg, limit in configs:
             row = {"instance": name, "n": n, "m": state.scenario.n_agents, "planner": label, "time_limit_s": limit,
                    **_run(state, cfg, args.seed)}
@@ -131,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ga-cap-s", type=float, default=60.0, help="the GA's cap [s] from --ga-cap-from tasks on")
     parser.add_argument("--no-ga", action="store_true")
     parser.add_argument("--no-ortools", action="store_true")
+    parser.add_argument("--ortools-limits", type=float, nargs="+", default=None,
+                        help="OR-Tools time limits [s] (default: --limits)")
     parser.add_argument("--missions", type=int, default=5, help="missions per size for the simulator rows (0: skip)")
     parser.add_argument("--out", type=Path, default=None, help="write the rows as JSON (rewritten after each row)")
     args = parser.parse_args(argv)
