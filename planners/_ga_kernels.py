@@ -627,7 +627,7 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
     (``tournament_size`` entrants and one mutation coin per selected individual).
 
     The population is ``cur`` (pop,) of slot indices into a pool of ``2 * pop`` slots
-    (``genes`` (2 pop, p + m) int32, ``lengths``, ``rt`` (2 pop, m) route finish times,
+    (``genes`` (2 pop, p + m) int16 or int32, ``lengths``, ``rt`` (2 pop, m) route finish times,
     ``fit`` makespans). Each generation keeps the ``n_elite`` best unchanged, fills the
     rest with ``tournament_size``-tournament winners (ties to the first drawn), and
     mutates each of those with probability ``mutation_prob`` into a free slot
@@ -645,7 +645,7 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
     scratch = np.empty(pop)
     touched = np.zeros(m, dtype=np.bool_)
     holders = capable_robots(arrays.capable)
-    work = workspace(p, m)
+    ws = workspace(p, m)  # the operators' scratch (``work`` is the step counter)
     segs = np.empty((pool, 2, m), dtype=np.int64)  # segments of each slot's chromosome, kept up to date
     for i in range(pop):
         fill_segments(genes[cur[i]], lengths[cur[i]], p, segs[cur[i]])
@@ -677,7 +677,7 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
                 seg[:, :] = segs[win]
                 touched[:] = False
                 lengths[dst], applied = _mutate(genes[dst], n, p, arrays.capable, holders, arrays.alive, seg,
-                                                touched, work)
+                                                touched, ws)
                 n_eval += update_route_times(genes[dst], seg, arrays, touched, rt[dst])
                 work[0] += timed_genes(seg, touched, arrays.alive)
                 fit[dst] = rt[dst].max()
