@@ -356,6 +356,27 @@ def tally_bids(bids, eligible):
 
 
 @njit(cache=True)
+def _robot_start(a, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, start_pos, depots,
+                 route_end_code, dist_from, empty_cost, ready):
+    """Robot ``a``'s evaluation start, in place: distance to its committed first task, its empty-route end cost
+    and its ready offset (task in service plus a stop); shared by the bid kernels."""
+    off = 1 if in_service[a] else 0
+    if route_len[a] > off:
+        t = route_table[a, off]
+        dist_from[a, t] = np.hypot(task_pos[t, 0] - pos[a, 0], task_pos[t, 1] - pos[a, 1])
+    if route_end_code == 1:
+        empty_cost[a] = np.hypot(start_pos[a, 0] - pos[a, 0], start_pos[a, 1] - pos[a, 1])
+    elif route_end_code == 2:
+        best = np.inf
+        for q in range(depots.shape[0]):
+            best = min(best, np.hypot(depots[q, 0] - pos[a, 0], depots[q, 1] - pos[a, 1]))
+        empty_cost[a] = best
+    ready[a] = stop_left[a]
+    if in_service[a]:
+        ready[a] += service_left[a]
+
+
+@njit(cache=True)
 def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, dist_tt, dist_to_end,
                speed, duration, start_pos, depots, route_end_code, append):
     m = pos.shape[0]
@@ -366,20 +387,8 @@ def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_l
     ready = np.zeros(m)
     for a in range(m):
         dist_from[a, j] = np.hypot(task_pos[j, 0] - pos[a, 0], task_pos[j, 1] - pos[a, 1])
-        off = 1 if in_service[a] else 0
-        if route_len[a] > off:
-            t = route_table[a, off]
-            dist_from[a, t] = np.hypot(task_pos[t, 0] - pos[a, 0], task_pos[t, 1] - pos[a, 1])
-        if route_end_code == 1:
-            empty_cost[a] = np.hypot(start_pos[a, 0] - pos[a, 0], start_pos[a, 1] - pos[a, 1])
-        elif route_end_code == 2:
-            best = np.inf
-            for q in range(depots.shape[0]):
-                best = min(best, np.hypot(depots[q, 0] - pos[a, 0], depots[q, 1] - pos[a, 1]))
-            empty_cost[a] = best
-        ready[a] = stop_left[a]
-        if in_service[a]:
-            ready[a] += service_left[a]
+        _robot_start(a, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, start_pos, depots,
+                     route_end_code, dist_from, empty_cost, ready)
     base = np.empty(m)
     after = np.empty(m)
     at = np.empty(m, np.int64)
@@ -430,20 +439,8 @@ def _unit_bid_views(seq, pos, in_service, service_left, stop_left, route_table, 
     for a in range(m):
         for t in seq:
             dist_from[a, t] = np.hypot(task_pos[t, 0] - pos[a, 0], task_pos[t, 1] - pos[a, 1])
-        off = 1 if in_service[a] else 0
-        if route_len[a] > off:
-            t = route_table[a, off]
-            dist_from[a, t] = np.hypot(task_pos[t, 0] - pos[a, 0], task_pos[t, 1] - pos[a, 1])
-        if route_end_code == 1:
-            empty_cost[a] = np.hypot(start_pos[a, 0] - pos[a, 0], start_pos[a, 1] - pos[a, 1])
-        elif route_end_code == 2:
-            best = np.inf
-            for q in range(depots.shape[0]):
-                best = min(best, np.hypot(depots[q, 0] - pos[a, 0], depots[q, 1] - pos[a, 1]))
-            empty_cost[a] = best
-        ready[a] = stop_left[a]
-        if in_service[a]:
-            ready[a] += service_left[a]
+        _robot_start(a, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, start_pos, depots,
+                     route_end_code, dist_from, empty_cost, ready)
     for a in range(m):
         off = 1 if in_service[a] else 0
         nr = route_len[a] - off
