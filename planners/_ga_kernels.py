@@ -36,6 +36,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from planners import _kernels
+
 SWAP_TRIES = 16  # task swap: rejection-sampling draws before enumerating the feasible partners
 
 
@@ -539,9 +541,23 @@ def timed_genes(seg, touched, alive):
     return total
 
 
+@njit(cache=True, inline="always")
+def fitness(rt, alive, w_max, w_sum):
+    """An individual's fitness [s] from its (m,) route finish times ``rt`` (failed robots at 0).
+
+    The makespan ``rt.max()`` when the objective has no sum term (``w_sum == 0``; the paper's GA, and
+    the same ranking as ``w_max * makespan``); otherwise the scenario's ``J = w_max * max + w_sum * sum``
+    over live robots, computed by the shared evaluator :func:`planners._kernels.objective`.
+    """
+    if w_sum == 0.0:
+        return rt.max()
+    return _kernels.objective(rt, alive, w_max, w_sum)
+
+
 @njit(cache=True)
-def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes, work):
-    """Random feasible population in slots ``0 .. pop-1`` (slot 0 = ``warm_genes`` if given).
+def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes, work, w_max, w_sum):
+    """Random feasible population in slots ``0 .. pop-1`` (slot 0 = ``warm_genes`` if given), ``fit`` their
+    :func:`fitness` under the objective weights ``(w_max, w_sum)``.
 
     Returns the number of route evaluations; adds its route-gene evaluations to ``work[0]``
     (see :func:`run_generations`).
@@ -561,7 +577,7 @@ def init_population(seed, arrays, genes, lengths, rt, fit, cur, warm_genes, work
         fill_segments(genes[i], lengths[i], p, seg)
         n_eval += update_route_times(genes[i], seg, arrays, touched, rt[i])
         work[0] += timed_genes(seg, touched, arrays.alive)
-        fit[i] = rt[i].max()
+        fit[i] = fitness(rt[i], arrays.alive, w_max, w_sum)
     return n_eval
 
 
@@ -619,7 +635,7 @@ def _elites(fit, cur, n_elite, out, values):
 
 @njit(cache=True)
 def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, history, mutation_prob, n_elite,
-                    tournament_size, work):
+                    tournament_size, work, w_max, w_sum):
     """Run ``n_generations`` generations in place; returns the number of route evaluations.
 
     Adds the loop's elementary steps to ``work`` (int64 (2,)): ``work[0]`` route-gene
@@ -628,11 +644,11 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
 
     The population is ``cur`` (pop,) of slot indices into a pool of ``2 * pop`` slots
     (``genes`` (2 pop, p + m) int16 or int32, ``lengths``, ``rt`` (2 pop, m) route finish times,
-    ``fit`` makespans). Each generation keeps the ``n_elite`` best unchanged, fills the
+    ``fit`` the :func:`fitness` under ``(w_max, w_sum)``). Each generation keeps the ``n_elite`` best unchanged, fills the
     rest with ``tournament_size``-tournament winners (ties to the first drawn), and
     mutates each of those with probability ``mutation_prob`` into a free slot
     (copy-on-write: an unmutated child shares its parent's slot). ``history[g]`` gets the
-    best makespan after generation ``g``.
+    best fitness after generation ``g``.
     """
     np.random.seed(seed)
     pool = genes.shape[0]
@@ -680,7 +696,7 @@ def run_generations(seed, n_generations, arrays, genes, lengths, rt, fit, cur, h
                                                 touched, ws)
                 n_eval += update_route_times(genes[dst], seg, arrays, touched, rt[dst])
                 work[0] += timed_genes(seg, touched, arrays.alive)
-                fit[dst] = rt[dst].max()
+                fit[dst] = fitness(rt[dst], arrays.alive, w_max, w_sum)
                 nxt[i] = dst
             else:
                 nxt[i] = win

@@ -24,19 +24,21 @@ Search, per generation (all in numba, no per-individual Python):
 
 Initial population: random and feasible (each task to a uniformly drawn capable live
 robot, random orders); a warm start replaces individual 0, so the result is never worse
-than it. Fitness is the makespan from the shared evaluator :func:`planners._kernels.route_time`
-over the planning state (current positions, ready offsets, failed robots excluded,
-pending tasks only); each individual caches its per-route finish times and a mutation
-re-times only the routes it touched.
+than it. Fitness is the scenario's objective over the planning state (current positions,
+ready offsets, failed robots excluded, pending tasks only), from the shared evaluator's
+route times (:func:`planners._kernels.route_time`): the makespan for the paper's min-max
+objective (the default ``objective_weights = (1, 0)``), ``J = w_max * makespan + w_sum *
+sum of finish times`` (:func:`planners._kernels.objective`) when the weights have a sum
+term, such as the authors' ECTSP ``J = f_m + 0.1 f_s``
+(:func:`planners._ga_kernels.fitness`). Each individual caches its per-route finish times
+and a mutation re-times only the routes it touched.
 
 Full ECTSP (precedence): every pending precedence group is one gene, its tasks visited
 consecutively in the group's order (:class:`planners.units.UnitProblem`: the state contracted
 into units, with exact route times), so every mutation moves a chain as a unit and every
 chromosome expands to a precedence-feasible plan; nothing is repaired. A warm start whose groups
 are not consecutive enters with each group closed up at its first task (and is returned instead
-if the result is not better). The fitness stays the
-paper's makespan also when the scenario's objective has a sum term (the reported ``objective_s``
-is the scenario's J of the plan found).
+if the result is not better by the scenario's objective).
 
 Determinism: one seed is drawn from the given Generator (or int); the run is split in
 chunks of :data:`CHUNK_GENERATIONS` generations, each seeding numba's generator with
@@ -145,14 +147,16 @@ def _search(state: PlanningState, *, seed, population, generations, time_limit_s
     n_elite = min(population, max(1, round(elite_fraction * population)))
     t0 = time.perf_counter()
     work = np.zeros(2, np.int64)
-    evaluations = K.init_population(int(words[0]), arrays, genes, lengths, rt, fit, cur, warm, work)
+    w_max, w_sum = (float(w) for w in state.scenario.objective_weights)
+    evaluations = K.init_population(int(words[0]), arrays, genes, lengths, rt, fit, cur, warm, work, w_max, w_sum)
     done = 0
     for chunk in range(n_chunks):
         if time_limit_s is not None and time.perf_counter() - t0 >= time_limit_s:
             break
         n = min(CHUNK_GENERATIONS, generations - done)
         evaluations += K.run_generations(int(words[1 + chunk]), n, arrays, genes, lengths, rt, fit, cur,
-                                         history[done:done + n], mutation_prob, n_elite, tournament_size, work)
+                                         history[done:done + n], mutation_prob, n_elite, tournament_size, work,
+                                         w_max, w_sum)
         done += n
     best = cur[int(np.argmin(fit[cur]))]
     return genes[best, :lengths[best]].copy(), done, int(evaluations), history[:done].copy(), work
@@ -182,7 +186,8 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
         route-gene evaluations, a re-timed route of r tasks counting r + 1, plus selection
         draws, ``tournament_size`` entrants and one mutation coin per selected individual;
         deterministic, and proportional to the search's CPU time, ``benchmarks/bench_work.py``)
-        and ``history`` (best makespan [s] after each generation).
+        and ``history`` (best fitness [s] after each generation: the makespan, or J when the scenario's
+        objective has a sum term).
     """
     population = _positive_int("population", POPULATION if population is None else population, 2)
     generations = _positive_int("generations", GENERATIONS if generations is None else generations, 0)
@@ -208,7 +213,7 @@ def plan_ga(state: PlanningState, *, seed: int | np.random.Generator = 0, popula
     routes = routes_from_chromosome(problem, genes)
     if problem is not state:
         routes = problem.expand(routes)
-        if warm_start is not None and state.makespan(warm_start) < state.makespan(routes):
+        if warm_start is not None and state.objective(warm_start) < state.objective(routes):
             routes = warm_start  # its groups were closed up to enter the GA; never return worse
     return make_plan(state, routes, "ga", seconds=seconds, generations=done,
                      population=population, evaluations=evaluations, history=history, work=int(work.sum()),

@@ -162,7 +162,7 @@ def test_ga_and_ortools_plans_are_feasible(state, seed):
     result = plan(state, PlannerConfig("ga", population=8, generations=20), seed=seed)
     assert_plan_ok(state, result.routes, result.objective_s)
     warm = plan(state, PlannerConfig("ga", population=4, generations=3), seed=seed, warm_start=result.routes)
-    assert warm.makespan_s <= result.makespan_s + 1e-9  # the GA's fitness: never worse than its warm start
+    assert warm.objective_s <= result.objective_s + 1e-9 * (1 + result.objective_s)  # never worse than its warm start
     pytest.importorskip("ortools")
     if state.n_pending <= 8:
         tools = plan(state, PlannerConfig("ortools", time_limit_s=0.3), seed=seed)
@@ -192,3 +192,67 @@ def test_glocal_plan_full_from_the_cli(tmp_path, capsys):
     assert main(["plan", "--ectsp", str(folder), "--full"]) == 2
     err = capsys.readouterr().err
     assert "Cities_7.txt: lines 2, 3: precedence: cycle 0 -> 1 -> 0" in err and err.count("\n") == 1
+
+
+def _ga_problem(state: PlanningState):
+    from planners.units import UnitProblem
+
+    return UnitProblem(state) if state.scenario.has_precedence and state.precedence.n_groups else state
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(states, st.integers(0, 2**16))
+def test_ga_fitness_is_the_shared_evaluators_objective(state, seed):
+    """Every individual's fitness, after the random start and after mutated generations (incremental
+    re-timing), is the scenario's J of the plan it expands to (the makespan for min-max weights), and every
+    chromosome expands to a feasible plan."""
+    from planners import _ga_kernels as K
+    from planners.ga import routes_from_chromosome
+
+    if state.n_pending == 0:
+        return
+    problem = _ga_problem(state)
+    arrays = problem.arrays
+    p, m, pop = problem.n_pending, state.scenario.n_agents, 6
+    w_max, w_sum = state.scenario.objective_weights
+    genes = np.zeros((2 * pop, p + m), np.int16)
+    lengths = np.zeros(2 * pop, np.int64)
+    rt = np.zeros((2 * pop, m))
+    fit = np.full(2 * pop, np.inf)
+    cur = np.zeros(pop, np.int64)
+    work = np.zeros(2, np.int64)
+
+    def check() -> None:
+        for i in cur.tolist():
+            routes = routes_from_chromosome(problem, genes[i, :lengths[i]])
+            if problem is not state:
+                routes = problem.expand(routes)
+            assert_plan_ok(state, routes, state.objective(routes))
+            if w_sum == 0.0 and problem is state:  # the paper's fitness, bit for bit
+                assert fit[i] == state.makespan(routes)
+            else:  # units add a chain's inner path in another order: equal up to rounding
+                assert fit[i] == pytest.approx(state.objective(routes), rel=1e-12)
+                assert fit[i] == pytest.approx(naive_objective(state, routes), rel=1e-9)
+
+    K.init_population(seed, arrays, genes, lengths, rt, fit, cur, np.zeros(0, np.int16), work, w_max, w_sum)
+    check()
+    history = np.zeros(5)
+    K.run_generations(seed + 1, 5, arrays, genes, lengths, rt, fit, cur, history, 1.0, 1, 2, work, w_max, w_sum)
+    check()
+    assert history[-1] == fit[cur].min()
+
+
+def test_ga_reaches_the_exact_objective_optimum_of_most_tiny_instances():
+    """With a sum term in J (no precedence: the GA's adjacent chains would restrict it), the GA's J fitness
+    finds the exact optimum of most tiny instances, as its makespan fitness does for min-max."""
+    rng = np.random.default_rng(77)
+    hits = 0
+    for i in range(20):
+        state = random_state(rng, int(rng.integers(4, 8)), int(rng.integers(2, 4)), 2, ROUTE_ENDS[i % 3],
+                             replan=bool(i % 2), objective_weights=WEIGHTS[1 + i % 2])
+        best, _ = exact_objective(state)
+        result = plan(state, PlannerConfig("ga", population=100, generations=1000), seed=i)
+        assert result.objective_s >= best * (1 - 1e-12)
+        assert result.history[-1] == pytest.approx(result.objective_s, rel=1e-12)
+        hits += result.objective_s <= best * (1 + 1e-9)
+    assert hits >= 18, f"optimum reached on {hits}/20 instances"  # 20/20 when written
