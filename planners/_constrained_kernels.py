@@ -470,7 +470,8 @@ def generation(seed, pop_routes, pop_lens, pop_finish, pop_j, pb, pc, alive, w_m
 def search(state, rng: np.random.Generator, *, population: int, generations: int, time_limit_s: float | None,
            warm_start, max_mutations: int = 3) -> tuple[np.ndarray, np.ndarray, int, int, np.ndarray]:
     """The memetic search on a constrained state; returns (flat, lengths, generations done, evaluations,
-    history of the best J per generation). The clock is read between generations."""
+    history of the best J per generation). The clock is read between individuals of the initial population and
+    between generations (one local search is not interrupted: at n = 500 it takes a few seconds)."""
     import time
 
     from planners.greedy import greedy_flat
@@ -517,9 +518,19 @@ def search(state, rng: np.random.Generator, *, population: int, generations: int
     k_near = min(max(p - 1, 0), 20)
     near = np.ascontiguousarray(np.argsort(arr.dist_tt, axis=1, kind="stable")[:, 1:1 + k_near]) if p else \
         np.zeros((0, 0), np.int64)
-    init_population(int(rng.integers(2**31)), pop_routes, pop_lens, pop_finish, pop_j, first_random, pb, pc, alive,
-                    w_max, w_sum, units, buf_a, buf_b, where)
-    evaluations = population
+    built = 0
+    for k in range(population):  # one individual at a time, so that a time limit holds inside the start too
+        init_population(int(rng.integers(2**31)), pop_routes[k:k + 1], pop_lens[k:k + 1], pop_finish[k:k + 1],
+                        pop_j[k:k + 1], 0 if k >= first_random else 1, pb, pc, alive, w_max, w_sum, units, buf_a,
+                        buf_b, where)
+        built = k + 1
+        if time_limit_s is not None and time.perf_counter() - t0 >= time_limit_s:
+            break
+    best = int(np.argmin(pop_j[:built]))
+    for k in range(built, population):  # out of time: the rest copy the best so far
+        pop_routes[k], pop_lens[k], pop_finish[k], pop_j[k] = pop_routes[best], pop_lens[best], pop_finish[best], \
+            pop_j[best]
+    evaluations = built
     child_routes = np.zeros((m, width), dtype=np.int64)
     child_lens = np.zeros(m, dtype=np.int64)
     child_finish = np.zeros(m)
