@@ -14,10 +14,11 @@ Sections (``--sections``, default all):
   same wall time ``--ectsp-seconds``, and OR-Tools at ``--ortools-long-s`` (0 skips).
 - ``ectsp-full``: the authors' full problem (``read_ectsp(..., full=True)``: precedence,
   destination depots, J = f_m + 0.1 f_s) on ``--full-instances`` (default 0-9) against their
-  best-known J (:data:`ECTSP_BEST_KNOWN`): greedy; memetic at its default budget (seed
-  ``--seeds``) and with ``--full-seconds`` of wall time (default 60); the paper's GA at the
-  paper's budget (500 x 5000; ``--no-full-ga`` skips it); OR-Tools at the memetic's
-  default-budget wall time and at ``--full-seconds``.
+  best-known J (:data:`ECTSP_BEST_KNOWN`): greedy; memetic on every seed of ``--seeds`` at
+  ``--full-generations`` (default: the planner's default budget) stopped at ``--full-seconds``
+  of wall time (default 60, the issue's limit); the paper's GA at the paper's budget (500 x
+  5000, first seed; ``--no-full-ga`` skips it); OR-Tools at the first seed's memetic wall time
+  and at ``--full-seconds`` (``--no-full-ortools`` skips both).
 
 Wall times on a shared machine are noisy. Nothing is written unless ``--out FILE.json``.
 
@@ -37,6 +38,7 @@ import numpy as np
 
 from glocal_env.scenario import generate_scenario
 from planners import PlannerConfig, plan
+from planners.memetic import DEFAULT_GENERATIONS
 from planners.problem import PlanningState
 
 SHARED = Path(os.environ.get("GLOCAL_SHARED", Path(__file__).resolve().parents[1].parent / "shared")) / "benchmarks"
@@ -160,32 +162,41 @@ def _cell(res: dict, key: str, best: float | None, timed: bool = False) -> str:
     return f"{r['objective']:.1f}{gap}" + (f", {r['seconds']:.1f} / {r['cpu_s']:.1f} s" if timed else "")
 
 
-def bench_ectsp_full(instances: list[int], seconds: float, seed: int, with_ga: bool, with_long: bool) -> list[dict]:
+def bench_ectsp_full(instances: list[int], seconds: float, generations: int, seeds: list[int], with_ga: bool,
+                     with_ortools: bool) -> list[dict]:
+    """The authors' full ECTSP: memetic (``generations`` x default population, stopped at ``seconds`` of wall
+    time) on every seed; greedy; the paper's GA (500 x 5000, first seed); OR-Tools at the first seed's memetic
+    wall time and at ``seconds``."""
     from glocal_env.scenario_io import read_ectsp
 
     out = []
     rows = []
     for k in instances:
         state = PlanningState.initial(read_ectsp(SHARED / "ectsp" / f"instance_{k}", full=True))
-        res = {"greedy": _run(state, "greedy", seed), "memetic": _run(state, "memetic", seed)}
-        if with_long:
-            res["memetic_long"] = _run(state, "memetic", seed, time_limit_s=seconds)
-        if with_ga:
-            res["ga"] = _run(state, "ga", seed)
-        res["ortools_same"] = _run(state, "ortools", seed, time_limit_s=max(res["memetic"]["seconds"], 0.1))
-        res["ortools_long"] = _run(state, "ortools", seed, time_limit_s=seconds)
         best = ECTSP_BEST_KNOWN.get(k)
+        res = {"greedy": _run(state, "greedy", seeds[0])}
+        for s in seeds:
+            res[f"memetic_seed{s}"] = _run(state, "memetic", s, generations=generations, time_limit_s=seconds)
+            print(f"  instance {k} memetic seed {s}: {_cell(res, f'memetic_seed{s}', best, True)}, "
+                  f"{res[f'memetic_seed{s}']['generations']} generations", flush=True)
+        if with_ga:
+            res["ga"] = _run(state, "ga", seeds[0])
+        if with_ortools:
+            same = max(res[f"memetic_seed{seeds[0]}"]["seconds"], 0.1)
+            res["ortools_same"] = _run(state, "ortools", seeds[0], time_limit_s=same)
+            res["ortools_long"] = _run(state, "ortools", seeds[0], time_limit_s=seconds)
         out.append({"instance": k, "n": state.n_pending, "m": state.scenario.n_agents, "best_known": best,
                     "pairs": int(state.precedence.pairs.shape[0]), **res})
         rows.append([k, state.n_pending, state.scenario.n_agents, f"{best:g}{'*' if k in ECTSP_PROVEN else ''}"
-                     if best else "-", _cell(res, "memetic", best, True), _cell(res, "memetic_long", best, True),
+                     if best else "-", *(_cell(res, f"memetic_seed{s}", best, True) for s in seeds),
                      _cell(res, "ga", best, True), _cell(res, "ortools_same", best), _cell(res, "ortools_long", best),
                      _cell(res, "greedy", best)])
         print("  ".join(map(str, rows[-1])), flush=True)  # progress: one line per instance
-    _table(f"(d) full ECTSP: J = f_m + 0.1 f_s [s] (gap to the authors' best-known), wall / CPU s; seed {seed}; "
-           f"memetic-long and ortools-long {seconds:g} s, ortools-same = memetic's default-budget time",
-           ["instance", "n", "m", "authors", "memetic", "memetic-long", "ga (paper budget)", "ortools-same",
-            "ortools-long", "greedy"], rows)
+    _table(f"(d) full ECTSP: J = f_m + 0.1 f_s [s] (gap to the authors' best-known), wall / CPU s; memetic "
+           f"{generations} generations stopped at {seconds:g} s; ga 500 x 5000 (seed {seeds[0]}); ortools-same = "
+           f"memetic seed {seeds[0]}'s wall time, ortools-long {seconds:g} s",
+           ["instance", "n", "m", "authors", *(f"memetic seed {s}" for s in seeds), "ga (paper budget)",
+            "ortools-same", "ortools-long", "greedy"], rows)
     return out
 
 
@@ -204,9 +215,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ectsp-seconds", type=float, default=5.0, help="equal wall time for memetic and OR-Tools [s]")
     ap.add_argument("--ortools-long-s", type=float, default=0.0, help="also run OR-Tools this long on ECTSP (0: skip)")
     ap.add_argument("--full-instances", nargs="+", type=int, default=list(range(10)))
-    ap.add_argument("--full-seconds", type=float, default=60.0, help="memetic-long / ortools-long wall time [s]")
+    ap.add_argument("--full-seconds", type=float, default=60.0,
+                    help="ectsp-full: memetic's time limit and OR-Tools' long run [s] (the issue: at most 60 s)")
+    ap.add_argument("--full-generations", type=int, default=DEFAULT_GENERATIONS,
+                    help="ectsp-full: memetic generations (default: the planner's), stopped at --full-seconds")
     ap.add_argument("--no-full-ga", action="store_true", help="skip the paper's GA in ectsp-full")
-    ap.add_argument("--no-memetic-long", action="store_true", help="skip memetic-long in ectsp-full")
+    ap.add_argument("--no-full-ortools", action="store_true", help="skip OR-Tools in ectsp-full")
     ap.add_argument("--out", type=Path, help="write all results as JSON here")
     args = ap.parse_args(argv)
     if {"tsplib", "ectsp", "ectsp-full"} & set(args.sections) and not SHARED.is_dir():
@@ -214,6 +228,11 @@ def main(argv: list[str] | None = None) -> int:
     # warm up the JIT outside every timing
     plan(PlanningState.initial(generate_scenario(8, 2, 1, seed=0)), PlannerConfig("ga", 4, 2), seed=0)
     plan(PlanningState.initial(generate_scenario(8, 2, 1, seed=0)), "memetic", seed=0)
+    if "ectsp-full" in args.sections:  # the precedence / J kernels too
+        from planners.problem import tiny_state
+
+        for name in ("memetic", "ga", "greedy"):
+            plan(tiny_state(True), PlannerConfig(name, 4, 2), seed=0)
     results: dict = {}
     if "generated" in args.sections:
         results["generated"] = bench_generated(args.sizes, args.seeds, not args.no_ortools)
@@ -222,8 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     if "ectsp" in args.sections:
         results["ectsp"] = bench_ectsp(args.ectsp, args.ectsp_seconds, args.ortools_long_s, args.seeds[0])
     if "ectsp-full" in args.sections:
-        results["ectsp-full"] = bench_ectsp_full(args.full_instances, args.full_seconds, args.seeds[0],
-                                                 not args.no_full_ga, not args.no_memetic_long)
+        results["ectsp-full"] = bench_ectsp_full(args.full_instances, args.full_seconds, args.full_generations,
+                                                 args.seeds, not args.no_full_ga, not args.no_full_ortools)
     if args.out:
         args.out.write_text(json.dumps(results, indent=2))
     return 0
