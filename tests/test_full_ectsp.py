@@ -174,7 +174,7 @@ def test_glocal_plan_full_from_the_cli(tmp_path, capsys):
 
     from glocal_env.cli import main
     from glocal_env.scenario_io import read_ectsp
-    from tests.test_scenario_io import small_ectsp
+    from tests.test_scenario_io import CITIES, SALES, small_ectsp
 
     folder = small_ectsp(tmp_path)
     assert main(["plan", "--ectsp", str(folder), "--full", "--planner", "greedy", "--json"]) == 0
@@ -192,6 +192,17 @@ def test_glocal_plan_full_from_the_cli(tmp_path, capsys):
     assert main(["plan", "--ectsp", str(folder), "--full"]) == 2
     err = capsys.readouterr().err
     assert "Cities_7.txt: lines 2, 3: precedence: cycle 0 -> 1 -> 0" in err and err.count("\n") == 1
+    bad = {  # an unknown city id; a pair (2 needs colour 2, 0 colour 10) whose colours only robot 0 holds, removed
+        " 0 1 1 1 2 7\n 1 2 2 2 2 -1\n 2 3 3 3 2 -1\n": "Cities_7.txt: line 2: Precede: 7 is not a city id (0..2) or -1",
+        " 0 1 1 1 10 -1\n 1 2 2 2 2 -1\n 2 3 3 3 2 0\n": "Cities_7.txt: lines 2, 4: precedence: tasks 2, 0 must be done "
+                                                          "by one robot, but no robot holds all of their capabilities",
+    }
+    (folder / "Salespersons_7.txt").write_text(SALES + " 0 1 2 10 10 0\n 1 3 4 2 5.5 1\n", encoding="utf-8")
+    for cities, message in bad.items():
+        (folder / "Cities_7.txt").write_text(CITIES + cities, encoding="utf-8")
+        assert main(["plan", "--ectsp", str(folder), "--full"]) == 2
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
 
 
 def _ga_problem(state: PlanningState):

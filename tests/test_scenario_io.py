@@ -331,10 +331,11 @@ def test_ectsp_text_labels_sort_as_text(tmp_path: Path) -> None:
 
 
 def expect_ectsp_error(directory: Path, pattern: str, error: type[Exception] = ValueError) -> str:
-    with pytest.raises(error, match=pattern) as info:
-        read_ectsp(directory)
-    assert_no_chained_traceback(info.value)
-    assert "\n" not in str(info.value)
+    for full in (False, True):  # the relaxed and the full problem read (and reject) the same files
+        with pytest.raises(error, match=pattern) as info:
+            read_ectsp(directory, full=full)
+        assert_no_chained_traceback(info.value)
+        assert "\n" not in str(info.value)
     return str(info.value)
 
 
