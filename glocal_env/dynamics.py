@@ -309,15 +309,17 @@ def draw_replies_seen(config: MissionConfig, rng: np.random.Generator, alive: np
     every interval after that, and reads what has arrived at the first check that finds
     anything, or nothing after ``reply_timeout_s``. Always draws 2m uniforms from ``rng``.
     """
-    u = rng.random(2 * alive.shape[0])
-    return _replies_seen(u, alive, initiator, config.reply_model == "all", config.reply_check_interval_s,
-                         config.reply_latency_s, config.reply_loss_prob, config.reply_timeout_s)
+    m = alive.shape[0]
+    seen = np.zeros(m, bool)
+    _replies_seen(seen, rng.random(2 * m), alive, initiator, config.reply_model == "all",
+                  config.reply_check_interval_s, config.reply_latency_s, config.reply_loss_prob, config.reply_timeout_s)
+    return seen
 
 
 @njit(cache=True)
-def _replies_seen(u, alive, initiator, see_all, interval, latency, loss_prob, timeout):
+def _replies_seen(seen, u, alive, initiator, see_all, interval, latency, loss_prob, timeout):
+    """Fill ``seen`` (m,) bool, all False on entry (:func:`draw_replies_seen`)."""
     m = alive.shape[0]
-    seen = np.zeros(m, np.bool_)
     if see_all:
         seen[:] = alive
     else:
@@ -331,7 +333,6 @@ def _replies_seen(u, alive, initiator, see_all, interval, latency, loss_prob, ti
                 for a in range(m):
                     seen[a] = alive[a] and u[m + a] >= loss_prob and 2.0 * latency + interval * u[a] <= check
     seen[initiator] = True
-    return seen
 
 
 def round_winner(bids: np.ndarray, eligible: np.ndarray) -> int:
@@ -379,6 +380,23 @@ def _robot_start(a, pos, in_service, service_left, stop_left, route_table, route
 @njit(cache=True)
 def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, dist_tt, dist_to_end,
                speed, duration, start_pos, depots, route_end_code, append):
+    """(base, after, at, near) of :func:`_bid_views_into`, allocated here (for callers inside numba)."""
+    m = pos.shape[0]
+    base = np.empty(m)
+    after = np.empty(m)
+    at = np.empty(m, np.int64)
+    near = np.empty(m)
+    _bid_views_into(base, after, at, near, j, pos, in_service, service_left, stop_left, route_table, route_len,
+                    task_pos, dist_tt, dist_to_end, speed, duration, start_pos, depots, route_end_code, append)
+    return base, after, at, near
+
+
+@njit(cache=True)
+def _bid_views_into(base, after, at, near, j, pos, in_service, service_left, stop_left, route_table, route_len,
+                    task_pos, dist_tt, dist_to_end, speed, duration, start_pos, depots, route_end_code, append):
+    """Every robot's route time (``base``), time with task ``j`` inserted (``after``) at position ``at`` and eq. 3
+    distance ``near``, written into the given (m,) arrays: a caller in Python passes arrays it allocated, which is
+    cheaper than numba boxing four returned ones."""
     m = pos.shape[0]
     n = task_pos.shape[0]
     # the kernels read dist_from[a, t] only for t = j and t = the first task of a's committed route
@@ -389,10 +407,6 @@ def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_l
         dist_from[a, j] = np.hypot(task_pos[j, 0] - pos[a, 0], task_pos[j, 1] - pos[a, 1])
         _robot_start(a, pos, in_service, service_left, stop_left, route_table, route_len, task_pos, start_pos, depots,
                      route_end_code, dist_from, empty_cost, ready)
-    base = np.empty(m)
-    after = np.empty(m)
-    at = np.empty(m, np.int64)
-    near = np.empty(m)
     for a in range(m):
         off = 1 if in_service[a] else 0
         nr = route_len[a] - off
@@ -413,7 +427,6 @@ def _bid_views(j, pos, in_service, service_left, stop_left, route_table, route_l
                 after[a], at[a], d = base[a], k, 0.0
                 break
         near[a] = d
-    return base, after, at, near
 
 
 @njit(cache=True)
@@ -476,7 +489,7 @@ def _unit_bid_views(seq, pos, in_service, service_left, stop_left, route_table, 
     return base, after, near, new_routes, new_len
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class BidViews:
     """Each robot's view of task ``task`` now (all robots; failed ones are meaningless).
 
@@ -499,14 +512,25 @@ class BidViews:
     unit_routes: np.ndarray | None = None
     unit_lengths: np.ndarray | None = None
 
+    def __init__(self, task: int, finish_rel_s: np.ndarray, finish_after_rel_s: np.ndarray, insert_at: np.ndarray,
+                 distance_m: np.ndarray, unit: tuple[int, ...] = (), unit_routes: np.ndarray | None = None,
+                 unit_lengths: np.ndarray | None = None) -> None:
+        # one dict update instead of the frozen dataclass's object.__setattr__ per field (one per round)
+        self.__dict__.update(task=task, finish_rel_s=finish_rel_s, finish_after_rel_s=finish_after_rel_s,
+                             insert_at=insert_at, distance_m=distance_m, unit=unit, unit_routes=unit_routes,
+                             unit_lengths=unit_lengths)
+
 
 def bid_views(state: MissionState, static: Static, task: int, insertion: str) -> BidViews:
     """Evaluate, for every robot, task ``task``'s insertion into its remaining route (one numba call)."""
     sc = static.scenario
-    base, after, at, near = _bid_views(
-        task, state.agent_position_m, state.agent_in_service, state.agent_service_left_s, stop_left_s(state),
-        state.route_table, state.route_len, sc.task_position_m, static.dist_tt, static.dist_to_end, sc.agent_speed_mps,
-        sc.task_duration_s, sc.agent_start_m, sc.depot_position_m, static.route_end_code, insertion == "append")
+    m = state.route_len.shape[0]
+    base, after, at, near = np.empty(m), np.empty(m), np.empty(m, np.int64), np.empty(m)
+    _bid_views_into(
+        base, after, at, near, task, state.agent_position_m, state.agent_in_service, state.agent_service_left_s,
+        stop_left_s(state), state.route_table, state.route_len, sc.task_position_m, static.dist_tt, static.dist_to_end,
+        sc.agent_speed_mps, sc.task_duration_s, sc.agent_start_m, sc.depot_position_m, static.route_end_code,
+        insertion == "append")
     return BidViews(task, base, after, at, near)
 
 

@@ -155,64 +155,74 @@ class GlocalParallelEnv(ParallelEnv):
             raise TypeError(f"actions: expected a dict agent -> action, got {type(actions).__name__}")
         bids = [math.nan] * len(self.possible_agents)
         active = set(self.agents)
+        mapping, isfinite, ndarray = self.agent_name_mapping, math.isfinite, np.ndarray
         for agent, action in actions.items():
-            a = self._index(agent)
+            try:
+                a = mapping[agent]
+            except (KeyError, TypeError):
+                a = self._index(agent)  # raises the ValueError naming the agent
             if agent not in active:  # a robot that has failed: its action is ignored
                 continue
-            if type(action) is np.ndarray and action.shape == (1,) and action.dtype.kind == "f":
+            if type(action) is ndarray and action.shape == (1,) and action.dtype.kind == "f":
                 bid = float(action[0])  # the common case, without a conversion
             else:
                 bid = _parse_action(agent, action)
-            if not math.isfinite(bid):
+            if not isfinite(bid):
                 raise ValueError(f"actions[{agent!r}]: bid must be finite, got {bid}")
             bids[a] = min(1.0, max(-1.0, bid))
-        before = list(self.agents)
+        before = self.agents
         outcome = mission.resolve(np.array(bids)) if mission.pending is not None else None
         estimate = mission.makespan_s
         scale = self.config.reward_scale_s or max(float(mission.initial.makespan_s), self.config.tick_s)
-        reward = -(estimate - self._estimate_s) / scale
+        reward = float(-(estimate - self._estimate_s) / scale)
         self._estimate_s = estimate
-        alive = mission.state.agent_alive.tolist()
-        terminations = {a: mission.done or not alive[self.agent_name_mapping[a]] for a in before}
-        self.agents = [a for a in before if not terminations[a]]
-        rewards = {a: float(reward) for a in before}
-        truncations = {a: False for a in before}
+        if mission.done:
+            terminations = dict.fromkeys(before, True)
+            self.agents = []
+        else:
+            alive = mission.state.agent_alive.tolist()
+            terminations = {a: not alive[mapping[a]] for a in before}
+            self.agents = [a for a in before if alive[mapping[a]]]
+        rewards = dict.fromkeys(before, reward)
+        truncations = dict.fromkeys(before, False)
         return self._observations(before), rewards, terminations, truncations, self._infos(before, outcome)
 
     # -- views ---------------------------------------------------------------------------
 
     def _observations(self, agents: list[str]) -> dict[str, Any]:
         feats = obs_mod.vector_obs(self.mission, decision_features=self.decision_features)
-        idx = [self.agent_name_mapping[a] for a in agents]
-        if self.obs_mode == "vector":
-            return {a: feats[i] for a, i in zip(agents, idx)}
-        table = obs_mod.dict_obs(self.mission, feats)
-        return {a: table[i] for a, i in zip(agents, idx)}
+        mapping = self.agent_name_mapping
+        rows = list(feats) if self.obs_mode == "vector" else obs_mod.dict_obs(self.mission, feats)  # row views
+        return {a: rows[mapping[a]] for a in agents}
 
     def _infos(self, agents: list[str], outcome: Any) -> dict[str, dict[str, Any]]:
         mission = self.mission
-        r = mission.pending
-        fsm = mission.state.fsm(interacting=r is not None)
+        st, r, names = mission.state, mission.pending, self.possible_agents
+        fsm = st.fsm(interacting=r is not None)
         common = {
             "task": -1 if r is None else r.task,
-            "initiator": None if r is None else self.possible_agents[r.initiator],
+            "initiator": None if r is None else names[r.initiator],
             "last_task": -1 if outcome is None else outcome.task,
-            "winner": None if outcome is None or outcome.winner < 0 else self.possible_agents[outcome.winner],
+            "winner": None if outcome is None or outcome.winner < 0 else names[outcome.winner],
             "planner_called": bool(outcome is not None and outcome.planner_called),
             "planner_calls": mission.planner_calls,
             "local_repairs": mission.local_repairs,
             "plans_adopted": mission.plans_adopted,
-            "failures": len(mission.state.failures),
+            "failures": len(st.failures),
             "disturbance_kind": None if r is None else r.kind,
-            "disturbed_robot": None if r is None or r.failed_robot < 0 else self.possible_agents[r.failed_robot],
+            "disturbed_robot": None if r is None or r.failed_robot < 0 else names[r.failed_robot],
             "lost_capability": -1 if r is None else int(r.lost_capability),
             "new_task": -1 if r is None else int(r.new_task),
             "disturbances": mission.injected_by_kind,
             "rounds": mission.rounds,
-            "time_s": float(mission.state.time_s),
+            "time_s": float(st.time_s),
             "done": mission.done,
         }
-        return {a: {**common, "fsm_state": fsm[self.agent_name_mapping[a]]} for a in agents}
+        infos, mapping = {}, self.agent_name_mapping
+        for a in agents:  # one dict per robot (a copy of the common part), "fsm_state" last
+            info = infos[a] = common.copy()
+            info["fsm_state"] = fsm[mapping[a]]
+        return infos
 
     def state(self) -> np.ndarray:
         """Global state for centralised critics (``state_space``): per robot (x, y, finish, load, alive,

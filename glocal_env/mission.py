@@ -351,15 +351,16 @@ class Mission:
             return
         st, f = self.state, self._failure
         rng = f["reply_rng"]
-        live = np.flatnonzero(st.agent_alive)
+        alive = st.agent_alive
+        live = alive.nonzero()[0]
         initiator = int(live[min(int(rng.random() * live.size), live.size - 1)])
         unit = self._queue[0]
         self.pending = Round(
             failure_index=f["index"], failed_robot=f["robot"], task=unit[0], initiator=initiator,
             tasks_left=len(st.orphaned),  # the queue's tasks (every unit's)
-            replies_seen=dynamics.draw_replies_seen(self.config, rng, st.agent_alive, initiator),
+            replies_seen=dynamics.draw_replies_seen(self.config, rng, alive, initiator),
             capable=(self.capable[:, unit[0]] if len(unit) == 1 else self.capable[:, list(unit)].all(axis=1))
-            & st.agent_alive, time_s=f["time_s"], kind=f["kind"],
+            & alive, time_s=f["time_s"], kind=f["kind"],
             lost_capability=f["lost_capability"], stop_until_s=f["stop_until_s"], unit=unit)
         self._views = None
         self._estimates = None
@@ -435,8 +436,7 @@ class Mission:
                 self._take_from_disturbed(r)
                 dynamics.insert_task(st, views, winner)
                 st.events.append((r.time_s, "insert", {"task": r.task, "robot": winner, "tasks": r.unit}))
-            self._queue.pop(0)
-            st.orphaned = tuple(t for u in self._queue for t in u)
+            self._pop_unit()
             self._next_round()
         elif self.config.replan == "background":  # the task waits for the coming plan; the rounds go on
             self.rounds_failed += 1
@@ -444,14 +444,22 @@ class Mission:
             self._take_from_disturbed(r)  # a stopped robot's (or one that lost the capability) pooled task leaves it
             st.pool = (*st.pool, *r.unit)
             st.events.append((r.time_s, "pool", {"task": r.task, "failure": r.failure_index, "tasks": r.unit}))
-            self._queue.pop(0)
-            st.orphaned = tuple(t for u in self._queue for t in u)
+            self._pop_unit()
             self._next_round()
         else:
             self.rounds_failed += 1
             self._request_plan()
             self._run()
         return outcome
+
+    def _pop_unit(self) -> None:
+        """The queue's first unit is settled: ``state.orphaned`` becomes the remaining units' tasks."""
+        queue = self._queue
+        queue.pop(0)
+        if self.static.precedence is None:  # one-task units
+            self.state.orphaned = tuple([u[0] for u in queue])
+        else:
+            self.state.orphaned = tuple(t for u in queue for t in u)
 
     def _take_from_disturbed(self, r: Round) -> None:
         """A robot still alive after its disturbance (partial failure, stop) gives up the tasks of round ``r``."""

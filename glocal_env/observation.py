@@ -99,6 +99,7 @@ in [0, TIME_CAP], the rest in [0, 1] (:func:`bounds`).
 
 from __future__ import annotations
 
+import weakref
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -128,6 +129,7 @@ FEATURES: tuple[str, ...] = (
     "background_replan",
     "planner_ratio",
 )
+_N_FEATURES = len(FEATURES)
 #: The decision features (module docstring), the last five of :data:`FEATURES`.
 DECISION_FEATURES: tuple[str, ...] = FEATURES[-5:]
 
@@ -185,9 +187,17 @@ class Scales(NamedTuple):
 
 
 def scales(mission: Mission) -> Scales:
-    sc = mission.scenario
-    return Scales(mission.static.length_scale_m, max(float(mission.initial.makespan_s), mission.config.tick_s),
-                  max(1.0, sc.n_tasks / sc.n_agents), mission.static.duration_scale_s)
+    """The normalisation constants of ``mission`` (fixed per mission: computed once, then cached)."""
+    s = _SCALES.get(mission)
+    if s is None:
+        sc = mission.scenario
+        s = _SCALES[mission] = Scales(mission.static.length_scale_m,
+                                      max(float(mission.initial.makespan_s), mission.config.tick_s),
+                                      max(1.0, sc.n_tasks / sc.n_agents), mission.static.duration_scale_s)
+    return s
+
+
+_SCALES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # mission -> its Scales
 
 
 def vector_obs(mission: Mission, *, decision_features: bool = True) -> np.ndarray:
@@ -196,18 +206,16 @@ def vector_obs(mission: Mission, *, decision_features: bool = True) -> np.ndarra
     ``decision_features=False`` leaves the :data:`DECISION_FEATURES` columns 0 and skips their
     estimates (the repair estimate, the greedy re-plan preview, the greedy planner ratio).
     """
-    sc = mission.scenario
-    m = sc.n_agents
-    out = np.zeros((m, len(FEATURES)), np.float32)
+    st = mission.state
+    out = np.zeros((st.route_len.shape[0], _N_FEATURES), np.float32)
     r = mission.pending
     if r is None:
         return out
-    s, st, v = scales(mission), mission.state, mission.views()
-    released = int(np.count_nonzero(mission.state.task_released))
-    progress = 1.0 - np.count_nonzero(mission.believed_unfinished()) / released if released else 1.0
+    s, v = scales(mission), mission.views()
     _features(out, mission.capable, r.task, r.initiator, r.capable, v.distance_m, v.finish_rel_s,
               v.finish_after_rel_s, st.route_len, st.agent_alive, s.length_m, s.time_s, s.load, s.duration_s,
-              float(sc.task_duration_s[r.task]), r.tasks_left, progress, len(st.failures), st.time_s)
+              mission.scenario.task_duration_s, r.tasks_left, mission.believed_unfinished(), st.task_released,
+              len(st.failures), st.time_s)
     if not decision_features:
         return out
     repair_s, preview_s = mission.estimates()
@@ -220,9 +228,20 @@ def vector_obs(mission: Mission, *, decision_features: bool = True) -> np.ndarra
 
 @njit(cache=True)
 def _features(out, capable, task, initiator, live_capable, distance_m, finish_s, finish_after_s, route_len, alive,
-              length_m, time_s, load, duration_scale_s, duration_s, tasks_left, progress, failures, now_s):
-    """Fill ``out`` (m, len(FEATURES)) with the module docstring's features (finish times relative to now)."""
+              length_m, time_s, load, duration_scale_s, task_duration_s, tasks_left, unfinished, released, failures,
+              now_s):
+    """Fill ``out`` (m, len(FEATURES)) with the module docstring's features (finish times relative to now;
+    ``unfinished``, ``released``: (n,) bool, the tasks believed unfinished and the released ones)."""
     m = out.shape[0]
+    duration_s = task_duration_s[task]
+    n_released = 0
+    n_unfinished = 0
+    for j in range(released.shape[0]):
+        if released[j]:
+            n_released += 1
+        if unfinished[j]:
+            n_unfinished += 1
+    progress = 1.0 - n_unfinished / n_released if n_released else 1.0
     team = -np.inf
     n_capable = 0
     for a in range(m):

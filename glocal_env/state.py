@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 FSM_STATES = ("idle", "interact", "execute", "interact_execute")
+_MAX = np.maximum.reduce  # ndarray.max without its Python-level wrapper (same value)
 #: the state of a robot in a temporary stop (a live robot that neither moves nor works; it still replies)
 STOPPED = "stopped"
 
@@ -113,7 +114,7 @@ class MissionState:
         before the latest completion of any robot (one that completed a task and failed later
         counts: the paper's makespan ends with "the end time of the last task over all agents")."""
         live = self.agent_finish_s[self.agent_alive]
-        return max(float(live.max()) if live.size else self.time_s, self.last_completion_s)
+        return max(float(_MAX(live)) if live.size else self.time_s, self.last_completion_s)
 
     def executing(self) -> np.ndarray:
         """(m,) bool: live robots moving to or doing a task."""
@@ -127,14 +128,15 @@ class MissionState:
 
     def fsm(self, interacting: bool) -> tuple[str, ...]:
         """Each robot's Fig. 1 state ("failed" for failed robots, "stopped" during a temporary stop)."""
-        planning = math.isfinite(self.waiting_for_plan_until_s)
         talk = int(interacting)
+        idle = FSM_STATES[talk]
+        busy = idle if math.isfinite(self.waiting_for_plan_until_s) else FSM_STATES[2 + talk]  # planning: all idle
         if not self.stops_active:  # fast path: no robot in a temporary stop
-            return tuple(FSM_STATES[2 * int(n > 0 and not planning) + talk] if alive else "failed"
-                         for alive, n in zip(self.agent_alive.tolist(), self.route_len.tolist()))
+            return tuple([(busy if n > 0 else idle) if alive else "failed"
+                          for alive, n in zip(self.agent_alive.tolist(), self.route_len.tolist())])
         stopped = self.stopped().tolist()
-        return tuple(("failed" if not alive else STOPPED if stop else FSM_STATES[2 * int(n > 0 and not planning) + talk])
-                     for alive, n, stop in zip(self.agent_alive.tolist(), self.route_len.tolist(), stopped))
+        return tuple([("failed" if not alive else STOPPED if stop else busy if n > 0 else idle)
+                      for alive, n, stop in zip(self.agent_alive.tolist(), self.route_len.tolist(), stopped)])
 
     def copy(self) -> MissionState:
         """A deep snapshot."""
@@ -142,7 +144,7 @@ class MissionState:
                                for k, v in self.__dict__.items()})
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Round:
     """One negotiation round awaiting bids: the help request for ``task``.
 
@@ -176,9 +178,14 @@ class Round:
     stop_until_s: float = float("nan")
     unit: tuple[int, ...] = ()
 
-    def __post_init__(self) -> None:
-        if not self.unit:
-            object.__setattr__(self, "unit", (int(self.task),))
+    def __init__(self, failure_index: int, failed_robot: int, task: int, initiator: int, tasks_left: int,
+                 replies_seen: np.ndarray, capable: np.ndarray, time_s: float, kind: str = "full",
+                 lost_capability: int = -1, stop_until_s: float = float("nan"), unit: tuple[int, ...] = ()) -> None:
+        # one dict update instead of the frozen dataclass's object.__setattr__ per field (a step builds one Round)
+        self.__dict__.update(failure_index=failure_index, failed_robot=failed_robot, task=task, initiator=initiator,
+                             tasks_left=tasks_left, replies_seen=replies_seen, capable=capable, time_s=time_s,
+                             kind=kind, lost_capability=lost_capability, stop_until_s=stop_until_s,
+                             unit=unit if unit else (int(task),))
 
     @property
     def new_task(self) -> int:
@@ -186,7 +193,7 @@ class Round:
         return self.task if self.kind == "new_tasks" else -1
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class RoundOutcome:
     """What a resolved round decided: ``winner`` -1 when it failed (the planner was called)."""
 
@@ -195,6 +202,10 @@ class RoundOutcome:
     planner_called: bool
     positive_bids: int
     replies_seen: int
+
+    def __init__(self, task: int, winner: int, planner_called: bool, positive_bids: int, replies_seen: int) -> None:
+        self.__dict__.update(task=task, winner=winner, planner_called=planner_called, positive_bids=positive_bids,
+                             replies_seen=replies_seen)  # as Round.__init__
 
 
 @dataclass(frozen=True)

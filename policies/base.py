@@ -78,17 +78,18 @@ class BidPolicy(Policy):
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         if not isinstance(observations, Mapping):
             raise TypeError(f"observations: expected a dict agent -> array, got {type(observations).__name__}")
-        agents = list(observations)
-        if not agents:
+        if not observations:
             return {}
         try:
-            obs = np.array([observations[a] for a in agents], dtype=np.float64)
+            obs = np.array(list(observations.values()), dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise TypeError(f"observations: expected equal-length float vectors (obs_mode='vector'): {exc}") from None
         if obs.ndim != 2:
             raise ValueError(f"observations: expected 1-D vectors per agent, got shape {obs.shape[1:]}")
-        bids = np.clip(self.bids(obs), -1.0, 1.0).astype(np.float32, copy=False)
-        return {a: bids[i : i + 1] for i, a in enumerate(agents)}
+        bids = np.asarray(self.bids(obs)).clip(-1.0, 1.0).astype(np.float32, copy=False)
+        if bids.shape != obs.shape[:1]:
+            raise ValueError(f"bids: {type(self).__name__}.bids returned shape {bids.shape}, expected ({obs.shape[0]},)")
+        return dict(zip(observations, bids.reshape(-1, 1)))  # each bid a (1,) view
 
     @abstractmethod
     def bids(self, obs: np.ndarray) -> np.ndarray:

@@ -1,0 +1,186 @@
+"""Are two source trees' missions bit-identical? Fingerprints many missions in each tree and compares them.
+
+    python benchmarks/check_identical.py --trees /path/to/reference/tree . [--missions 40]
+
+For every tree it runs this script in a subprocess with ``PYTHONPATH=<tree>`` (its own numba
+cache, ``--numba-cache`` + a digest of the tree path) and compares, mission by mission:
+
+- every :class:`~glocal_env.state.MissionResult` field (floats by their exact bits),
+- the whole event log (``mission.state.events``, by ``repr``: values and their types),
+- every env step's observations (dtype, shape and bytes of every array, vector and dict
+  mode), rewards, terminations, truncations and infos (``repr``).
+
+Cases: the approaches ``planner-only``, ``glocal``, ``minmax-auction`` and ``adaptive``,
+blocking and background re-planning, with and without partial failures, temporary stops
+and new tasks, with and without precedence pairs (32 cases), plus the benchmark's size
+(n = 150, m = 10, f = 3), dict observations, append insertion, ``reply_model="all"``, and a
+GA re-planner; each over seeds ``0 .. missions - 1``. Prints the first difference per case
+and exits 1 if any case differs. The trees must have the same cases (same config keys).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import json
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from typing import Any
+
+import numpy as np
+
+APPROACHES = ("planner-only", "glocal", "minmax-auction", "adaptive")
+DISTURBANCES = ("partial:1", "temporary:2", "new_tasks:2")
+
+
+def cases() -> list[tuple[str, str, dict[str, Any], dict[str, Any]]]:
+    """(name, approach, env config, env options) of every case."""
+    base = {"n_tasks": 40, "n_agents": 6, "n_failures": 2, "planner": "greedy"}
+    out = []
+    for approach, replan, dist, prec in itertools.product(APPROACHES, ("blocking", "background"), (False, True),
+                                                          (False, True)):
+        cfg = {**base, "replan": replan}
+        if dist:
+            cfg["disturbances"] = list(DISTURBANCES)
+        if prec:
+            cfg["precedence_pairs"] = 8
+        name = f"{approach}/{replan}{'/disturbed' if dist else ''}{'/precedence' if prec else ''}"
+        out.append((name, approach, cfg, {}))
+    out += [
+        ("glocal/bench-size", "glocal", {"n_tasks": 150, "n_agents": 10, "n_failures": 3, "planner": "greedy"}, {}),
+        ("minmax-auction/bench-size/disturbed", "minmax-auction",
+         {"n_tasks": 150, "n_agents": 10, "n_failures": 3, "planner": "greedy",
+          "disturbances": ["partial:3", "temporary:3", "new_tasks:3"]}, {}),
+        ("glocal/dict-obs/disturbed", "glocal", {**base, "disturbances": list(DISTURBANCES)},
+         {"obs_mode": "dict", "decision_features": True}),
+        ("minmax-auction/dict-obs/precedence/background", "minmax-auction",
+         {**base, "precedence_pairs": 8, "replan": "background"}, {"obs_mode": "dict"}),
+        ("glocal/append", "glocal", {**base, "insertion": "append", "disturbances": list(DISTURBANCES)}, {}),
+        ("minmax-auction/reply-all", "minmax-auction", {**base, "reply_model": "all"}, {}),
+        ("glocal/ga-replans", "glocal", {**base, "planner": "ga:20x20", "initial_planner": "greedy"}, {}),
+    ]
+    return out
+
+
+def _bits(value: Any) -> Any:
+    """Floats by their exact bits (hex), the rest as is (for MissionResult fields)."""
+    return float(value).hex() if isinstance(value, float) else value
+
+
+def _obs_bytes(h: Any, obs: Any) -> None:
+    if isinstance(obs, dict):
+        for key in sorted(obs):
+            h.update(repr(key).encode())
+            _obs_bytes(h, obs[key])
+    else:
+        a = np.asarray(obs)
+        h.update(f"{a.dtype}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+
+
+def fingerprint(missions: int) -> dict[str, list[dict[str, Any]]]:
+    """Per case, per seed: result fields, the event log's digest, and one digest per env step."""
+    import glocal_env
+    from policies import make_policy
+
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name, approach, cfg, opts in cases():
+        env = glocal_env.parallel_env(**cfg, **opts)
+        policy = make_policy(approach)
+        if getattr(policy, "decision_features", False):
+            env.decision_features = True
+        per_seed = []
+        for seed in range(missions):
+            steps = []
+            obs, infos = env.reset(seed=seed, options=None if policy.negotiates else {"negotiate": False})
+            policy.reset(seed=seed)
+            h = hashlib.sha1()
+            _obs_bytes(h, obs)
+            h.update(repr(infos).encode())
+            steps.append(h.hexdigest())
+            while env.agents:
+                live = {a: obs[a]["features"] if isinstance(obs[a], dict) else obs[a] for a in env.agents}
+                obs, rewards, terms, truncs, infos = env.step(policy.act(live))
+                h = hashlib.sha1()
+                _obs_bytes(h, obs)
+                h.update(repr((rewards, terms, truncs, infos)).encode())
+                steps.append(h.hexdigest())
+            mission = env.mission
+            result = {k: _bits(v) for k, v in mission.result().to_dict().items()}
+            events = hashlib.sha1(repr(mission.state.events).encode()).hexdigest()
+            per_seed.append({"result": result, "events": events, "steps": steps})
+        out[name] = per_seed
+    return out
+
+
+def _tree_cache(base: str, tree: str) -> str:
+    return f"{base}-{hashlib.sha1(os.path.abspath(tree).encode()).hexdigest()[:10]}"
+
+
+def compare(a: dict, b: dict, names: tuple[str, str]) -> int:
+    """Print the first difference of each case; return the number of cases that differ."""
+    bad = 0
+    for case in sorted(a.keys() | b.keys()):
+        if case not in a or case not in b:
+            print(f"{case}: only in {names[0] if case in a else names[1]}")
+            bad += 1
+            continue
+        for seed, (x, y) in enumerate(zip(a[case], b[case])):
+            diff = None
+            if x["result"] != y["result"]:
+                keys = [k for k in x["result"] if x["result"][k] != y["result"].get(k)]
+                diff = f"result fields {keys}"
+            elif x["steps"] != y["steps"]:
+                k = next((i for i, (s, t) in enumerate(zip(x["steps"], y["steps"])) if s != t),
+                         min(len(x["steps"]), len(y["steps"])))
+                diff = ("reset (observations or infos)" if k == 0 else
+                        f"env step {k} (observations, rewards, terminations or infos)")
+            elif x["events"] != y["events"]:
+                diff = "event log"
+            if diff:
+                print(f"{case}: seed {seed}: {diff} differ")
+                bad += 1
+                break
+        if len(a[case]) != len(b[case]):
+            print(f"{case}: {len(a[case])} vs {len(b[case])} missions")
+            bad += 1
+    return bad
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--trees", nargs=2, metavar="TREE", help="two source trees (each a PYTHONPATH root)")
+    p.add_argument("--missions", type=int, default=40, help="seeds 0..N-1 per case")
+    p.add_argument("--numba-cache", default=os.path.join(tempfile.gettempdir(), "numba-check"),
+                   help="numba cache dir prefix (one dir per tree)")
+    p.add_argument("--dump", help=argparse.SUPPRESS)  # internal: fingerprint this PYTHONPATH into a file
+    a = p.parse_args()
+    if a.dump:
+        with open(a.dump, "wb") as f:
+            pickle.dump(fingerprint(a.missions), f)
+        return
+    if not a.trees:
+        p.error("--trees: give two source trees")
+    prints = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, tree in enumerate(a.trees):
+            out = os.path.join(tmp, f"{i}.pkl")
+            env = {**os.environ, "PYTHONPATH": os.path.abspath(tree),
+                   "NUMBA_CACHE_DIR": _tree_cache(a.numba_cache, tree)}
+            subprocess.run([sys.executable, os.path.abspath(__file__), "--dump", out, "--missions", str(a.missions)],
+                           env=env, check=True, cwd=os.path.abspath(tree))
+            with open(out, "rb") as f:
+                prints.append(pickle.load(f))
+    bad = compare(*prints, names=tuple(a.trees))
+    n_cases, n_missions = len(prints[0]), sum(len(v) for v in prints[0].values())
+    steps = sum(len(s["steps"]) for v in prints[0].values() for s in v)
+    print(json.dumps({"cases": n_cases, "missions": n_missions, "env_steps": steps, "cases_differing": bad}))
+    sys.exit(1 if bad else 0)
+
+
+if __name__ == "__main__":
+    main()
