@@ -15,9 +15,8 @@ latest - lowest, with no look-ahead to the tasks still to come.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from policies.base import DECLINE, BidPolicy, feature_index
+from policies.base import BidPolicy, bid_kernels, feature_index
 
 
 class MinMaxAuctionPolicy(BidPolicy):
@@ -29,19 +28,6 @@ class MinMaxAuctionPolicy(BidPolicy):
         self._insertion = feature_index("insertion_cost")
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
-        return _bids(np.ascontiguousarray(obs, np.float64), self._capable, self._finish, self._insertion)
+        return bid_kernels().minmax(np.ascontiguousarray(obs, np.float64), self._capable, self._finish,
+                                    self._insertion)
 
-
-@njit(cache=True)
-def _bids(obs, capable, finish, insertion):
-    """(r,) ``1 / (1 + max(finish + insertion, 0))`` for rows with the capability, else -1 (one pass)."""
-    out = np.empty(obs.shape[0])
-    for i in range(obs.shape[0]):
-        if obs[i, capable] > 0.5:
-            f = obs[i, finish] + obs[i, insertion]
-            if f < 0.0:  # np.maximum(f, 0.0); NaN stays NaN
-                f = 0.0
-            out[i] = 1.0 / (1.0 + f)
-        else:
-            out[i] = DECLINE
-    return out

@@ -27,9 +27,8 @@ Distances closer than float32 resolution tie; the env breaks ties.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from policies.base import DECLINE, BidPolicy, feature_index
+from policies.base import BidPolicy, bid_kernels, feature_index
 
 
 class WillingnessPolicy(BidPolicy):
@@ -49,23 +48,9 @@ class WillingnessPolicy(BidPolicy):
         self._distance = feature_index("distance")
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
-        return _bids(np.ascontiguousarray(obs, np.float64), self._capable, self._distance, self.willingness)
+        return bid_kernels().willingness(np.ascontiguousarray(obs, np.float64), self._capable, self._distance,
+                                         self.willingness)
 
     def __repr__(self) -> str:
         return f"WillingnessPolicy(willingness={self.willingness})"
 
-
-@njit(cache=True)
-def _bids(obs, capable, distance, willingness):
-    """(r,) ``(w + 1 / (1 + max(distance, 0))) / 2`` for rows with the capability, else -1 (one pass: a few
-    numpy calls on a 10-row matrix cost more than the arithmetic)."""
-    out = np.empty(obs.shape[0])
-    for i in range(obs.shape[0]):
-        if obs[i, capable] > 0.5:
-            d = obs[i, distance]
-            if d < 0.0:  # np.maximum(d, 0.0); NaN stays NaN
-                d = 0.0
-            out[i] = 0.5 * (willingness + 1.0 / (1.0 + d))
-        else:
-            out[i] = DECLINE
-    return out
