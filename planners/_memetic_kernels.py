@@ -169,17 +169,20 @@ def or_opt(pb, a, route, n, buf):
 @njit(cache=True)
 def intra(pb, a, routes, lens, finish, buf):
     """2-opt and or-opt on robot a until neither helps; refreshes finish[a]. Returns a work estimate
-    (about one unit per candidate move looked at) for the local search's budget."""
+    (about one unit per candidate move looked at) for the local search's budget, and whether the route
+    changed."""
     n = lens[a]
     work = n + 1
+    changed = False
     if n >= 2:
         moved = True
         while moved:
             moved = two_opt(pb, a, routes[a], n)
             moved = or_opt(pb, a, routes[a], n, buf) or moved
+            changed = changed or moved
             work += 4 * n * n
     finish[a] = _rt(pb, a, routes[a], n)
-    return work
+    return work, changed
 
 
 @njit(cache=True)
@@ -274,12 +277,13 @@ def _best_insertion_from(pb, a, route, n, j, base):
 
 
 @njit(cache=True)
-def relocate_from(pb, src, routes, lens, finish, loc, exhaustive):
+def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip):
     """Best relocation of one task of robot ``src`` into another robot.
 
     Granular (``exhaustive`` False): task ``t`` goes right before or after one of its
     ``k`` nearest tasks (``pb[8]``) in another route, or into an empty robot; O(n_src k).
     Exhaustive: every position of every robot. Candidates are screened with arc deltas.
+    Robots ``r`` with ``skip[r]`` ((m,) bool) are not looked at (known to have no improving move).
     Returns ``(i, r, pos, work)``: move ``routes[src, i]`` before ``routes[r, pos]``; r = -1: none.
     """
     neighbors = pb[8]
@@ -294,7 +298,7 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive):
         f_src = _finish_without(pb, src, routes[src], n, i, finish[src])
         if exhaustive:
             for r in range(m):
-                if r == src or not _allowed(pb, r, t):
+                if r == src or skip[r] or not _allowed(pb, r, t):
                     continue
                 # insertion never shortens a route (triangle inequality): prune on the bound
                 if finish[r] + pb[5][t] > min(max(finish[src], finish[r]), best_max):
@@ -311,7 +315,7 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive):
         for q in range(neighbors.shape[1]):
             v = neighbors[t, q]
             r = loc[0, v]
-            if r == src or not _allowed(pb, r, t):
+            if r == src or skip[r] or not _allowed(pb, r, t):
                 continue
             work += 1
             if finish[r] + duration[t] > min(max(finish[src], finish[r]), best_max):
@@ -336,7 +340,7 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive):
                 if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
                     best_i, best_r, best_pos, best_max, best_sum = i, r, k + side, new_max, new_sum
         for r in range(m):
-            if lens[r] == 0 and r != src and _allowed(pb, r, t):
+            if lens[r] == 0 and r != src and not skip[r] and _allowed(pb, r, t):
                 work += 1
                 f_r = finish[r] + _insertion_delta(pb, r, routes[r], 0, 0, t) / pb[4][r] + pb[5][t]
                 new_max = max(f_src, f_r)
@@ -348,9 +352,9 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive):
 
 
 @njit(cache=True)
-def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r):
+def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r, skip):
     """Best exchange of a task ``t`` of ``src`` with one of its ``k`` nearest tasks ``v`` in another robot,
-    each re-inserted at its best position in its new route.
+    each re-inserted at its best position in its new route; robots ``r`` with ``skip[r]`` are not looked at.
 
     Returns ``(i, r, k, pos_in_src, pos_in_r, work)``: ``routes[src, i]`` and ``routes[r, k]`` are exchanged,
     ``v`` going before position ``pos_in_src`` of src without ``t`` and ``t`` before ``pos_in_r`` of r
@@ -368,7 +372,7 @@ def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r):
         for q in range(neighbors.shape[1]):
             v = neighbors[t, q]
             r = loc[0, v]
-            if r == src or not _allowed(pb, r, t) or not _allowed(pb, src, v):
+            if r == src or skip[r] or not _allowed(pb, r, t) or not _allowed(pb, src, v):
                 continue
             work += 1
             k = loc[1, v]
@@ -434,6 +438,13 @@ def _keep(routes, lens, a, keep):
 
 
 @njit(cache=True)
+def _touched(no_move, a):
+    """Route ``a`` changed: forget every pair (a, r) and (r, a) known to have no improving move."""
+    no_move[a, :] = False
+    no_move[:, a] = False
+
+
+@njit(cache=True)
 def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, keep_b, budget):
     """Variable-neighbourhood descent focused on the longest route, resumable.
 
@@ -444,9 +455,16 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
     times before it is kept (:func:`_commit`) and flags its two routes dirty. When no robot has an
     improving move, the dirty routes are re-optimised internally and the search goes on; it
     stops when that changes nothing. Intra-route search is deferred this way because it costs
-    O(n_route^2) and dominated the run time when done after every move. The search also stops,
-    between steps, once ``budget`` work units (about one per candidate looked at) are spent:
-    the solution is then valid (exact ``finish``) and calling again resumes.
+    O(n_route^2) and dominated the run time when done after every move.
+
+    Route-pair cache: a move between two robots depends only on their two routes (and finish
+    times), so a pair (src, r) whose search found nothing is skipped until one of the two routes
+    changes (``relocated[src, r]`` for the granular relocate, ``exhausted[src, r]`` for the swap and
+    exhaustive relocate). The moves found, and so the result, are the same as without the cache;
+    after a move between two other robots only the pairs with those two are searched again.
+
+    The search also stops, between steps, once ``budget`` work units (about one per candidate
+    looked at) are spent: the solution is then valid (exact ``finish``) and calling again resumes.
     ``loc`` (2, p), ``buf_*`` (p + 1,) and ``keep_*`` (p + 1,) are scratch.
     Returns ``(moves made, converged, work spent)``.
     """
@@ -454,6 +472,8 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
     work = 0
     moves = 0
     intra_first = True
+    relocated = np.zeros((m, m), dtype=np.bool_)
+    exhausted = np.zeros((m, m), dtype=np.bool_)
     index_routes(routes, lens, loc, -1)
     while True:
         if work >= budget:
@@ -463,8 +483,12 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
                 if dirty[a]:
                     if work >= budget:
                         return moves, False, work
-                    work += intra(pb, a, routes, lens, finish, buf_a)
-                    index_routes(routes, lens, loc, a)
+                    w, changed = intra(pb, a, routes, lens, finish, buf_a)
+                    work += w
+                    if changed:
+                        index_routes(routes, lens, loc, a)
+                        _touched(relocated, a)
+                        _touched(exhausted, a)
                     dirty[a] = False
             intra_first = False
         order = np.argsort(-finish, kind="mergesort")
@@ -473,11 +497,14 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
             src = order[s]
             if lens[src] == 0:
                 continue
-            i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, False)
+            i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, False, relocated[src])
             work += w
+            if r < 0:
+                relocated[src, :] = True
             if r < 0 and s == 0:
-                i, r, k, pi, pk, w = swap_from(pb, src, routes, lens, finish, loc, buf_a, buf_b)
+                i, r, k, pi, pk, w = swap_from(pb, src, routes, lens, finish, loc, buf_a, buf_b, exhausted[src])
                 work += w
+                swap_found = r >= 0
                 if r >= 0:
                     _keep(routes, lens, src, keep_a)
                     _keep(routes, lens, r, keep_b)
@@ -491,8 +518,10 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
                         r = -1
                     pos = -1
                 if r < 0:
-                    i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, True)
+                    i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, True, exhausted[src])
                     work += w
+                    if r < 0 and not swap_found:
+                        exhausted[src, :] = True
             if r >= 0 and pos >= 0:
                 _keep(routes, lens, src, keep_a)
                 _keep(routes, lens, r, keep_b)
@@ -506,6 +535,10 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
                 dirty[r] = True
                 index_routes(routes, lens, loc, src)
                 index_routes(routes, lens, loc, r)
+                _touched(relocated, src)
+                _touched(relocated, r)
+                _touched(exhausted, src)
+                _touched(exhausted, r)
                 moved = True
                 moves += 1
                 break

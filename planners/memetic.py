@@ -20,7 +20,8 @@ The planner users should pick. Design:
   nearest tasks (:func:`candidate_lists`) or into an empty robot, and only swaps with one
   of them, so a pass costs O(n k) instead of O(n^2). A move is accepted when it
   lowers the larger finish time of the routes it touches, or keeps it and lowers their
-  sum, checked on exact finish times: the makespan never rises.
+  sum, checked on exact finish times: the makespan never rises. A pair of routes whose
+  search found no move is not searched again until one of the two changes (same moves, less work).
 - **Generation** (steady state): ``population`` children, each from a binary-tournament
   parent with 1-3 mutations drawn uniformly from the paper's four (task swap, task insert,
   agent shrink, agent grow) plus inversion and ruin-and-recreate (remove a task and its
@@ -36,7 +37,8 @@ The planner users should pick. Design:
   time (with a time limit and no ``generations`` the search runs until the limit). The limit
   holds inside the initial population too: individuals are built and improved one at a time,
   the local search returns every :data:`LS_CHUNK_WORK` units of work to check the clock, and
-  slots not reached copy the best individual so far.
+  slots not reached copy the best individual so far. The search also stops once the best
+  makespan reaches :func:`makespan_lower_bound` (the plan is then optimal).
 - **Determinism**: all random draws come from one ``numpy.random.Generator`` made from
   ``seed``; without a time limit the same seed gives the same plan in any process. With
   a time limit the number of generations, and so the plan, depends on machine speed.
@@ -79,6 +81,17 @@ def candidate_lists(dist_tt: np.ndarray, k: int = NEIGHBORS) -> np.ndarray:
     return mk.nearest_tasks(np.ascontiguousarray(dist_tt), k)
 
 
+def makespan_lower_bound(arr: ProblemArrays) -> float:
+    """A lower bound [s] on the makespan of every plan: each task's robot must at least go from its start to the
+    task and from there to its route end (triangle inequality), and no robot finishes before its empty route."""
+    lb = float((arr.ready + arr.empty_cost / arr.speed).max()) if arr.ready.size else 0.0
+    if arr.capable.shape[1]:
+        per_robot = arr.ready[:, None] + (arr.dist_from_start + arr.dist_to_end) / arr.speed[:, None]
+        per_task = np.where(arr.capable, per_robot, np.inf).min(axis=0) + arr.duration
+        lb = max(lb, float(per_task.max()))
+    return lb
+
+
 def _problem_tuple(arr: ProblemArrays, neighbors: np.ndarray) -> tuple:
     return (arr.dist_tt, arr.dist_from_start, arr.dist_to_end, arr.empty_cost, arr.speed, arr.duration, arr.ready,
             arr.capable, neighbors)
@@ -92,6 +105,12 @@ def _to_matrix(flat: np.ndarray, lengths: np.ndarray, p: int) -> tuple[np.ndarra
         routes[a, :lengths[a]] = flat[at:at + lengths[a]]
         at += lengths[a]
     return routes, np.asarray(lengths, dtype=np.int64).copy()
+
+
+def _proven_optimal(arr: ProblemArrays) -> float:
+    """Makespan [s] at or below which a plan is optimal (:func:`makespan_lower_bound` up to rounding)."""
+    lb = makespan_lower_bound(arr)
+    return lb + 1e-9 * (1.0 + abs(lb))
 
 
 @cache
@@ -175,7 +194,8 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
     where = np.zeros(p, dtype=np.int64)
     max_removed = max(3, p // 8)
     done = 0
-    stopped = ls.out_of_time()
+    optimal_at = _proven_optimal(arr)
+    stopped = ls.out_of_time() or pop_span[:built].min() <= optimal_at  # proven optimal: nothing left to gain
     while p > 0 and done < generations and not stopped:
         for _ in range(population):
             if ls.out_of_time():
@@ -190,6 +210,8 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
         else:
             done += 1
             history.append(pop_span.min())
+            if history[-1] <= optimal_at:
+                break
     best = int(np.lexsort((pop_sum, pop_span))[0])
     lengths = pop_lens[best].copy()
     flat = np.concatenate([pop_routes[best, a, :lengths[a]] for a in range(m)]) if m else np.zeros(0, np.int64)

@@ -15,7 +15,13 @@ from glocal_env.scenario import Scenario, generate_scenario
 from planners import _memetic_kernels as mk
 from planners import plan
 from planners.greedy import plan_greedy
-from planners.memetic import _problem_tuple, _to_matrix, candidate_lists, plan_memetic
+from planners.memetic import (
+    _problem_tuple,
+    _to_matrix,
+    candidate_lists,
+    makespan_lower_bound,
+    plan_memetic,
+)
 from planners.problem import PlanningState
 from tests.reference import exact_min_max, naive_finish_times
 
@@ -220,3 +226,60 @@ def test_candidate_lists_are_the_brute_force_k_nearest(p, k, grid, seed) -> None
     for t in range(p):
         brute = sorted((dist[t, j], j) for j in range(p) if j != t)[:min(k, p - 1)]
         assert got[t].tolist() == [j for _, j in brute]
+
+
+@pytest.mark.parametrize("route_end", ["open", "start", "nearest_depot"])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_makespan_lower_bound_is_below_the_brute_force_optimum(route_end: str, seed: int) -> None:
+    sc = _scenario(6, 3, 2, seed, route_end)
+    for state in (PlanningState.initial(sc), _replanning_state(sc, seed)):
+        best, _ = exact_min_max(state)
+        assert makespan_lower_bound(state.arrays) <= best + 1e-9
+
+
+def test_search_stops_once_the_lower_bound_is_reached() -> None:
+    """One task far out dominates: greedy already meets the bound, so no generation runs (plan unchanged)."""
+    sc = generate_scenario(30, 4, 1, seed=3)
+    pos = sc.task_position_m.copy()
+    pos[0] = (5e6, 5e6)
+    sc = Scenario(**{**sc.to_arrays(), "task_position_m": pos})
+    state = PlanningState.initial(sc)
+    result = plan_memetic(state, seed=0, population=4, generations=50)
+    assert result.makespan_s == pytest.approx(makespan_lower_bound(state.arrays), rel=1e-9)
+    assert result.generations == 0
+    busy = PlanningState.initial(generate_scenario(30, 4, 1, seed=3))
+    assert plan_memetic(busy, seed=0, population=4, generations=5).generations == 5
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(n=st.integers(2, 18), m=st.integers(2, 4), seed=st.integers(0, 10**6),
+       route_end=st.sampled_from(["open", "start", "nearest_depot"]))
+def test_local_search_leaves_no_improving_relocate_from_the_longest_route(n, m, seed, route_end) -> None:
+    """Brute force over every task of the longest route, robot and position with the plain-Python evaluator:
+    none passes the acceptance test, so the route-pair cache never skips a move it should have made."""
+    sc = _scenario(n, m, min(2, m), seed, route_end)
+    state = _replanning_state(sc, seed)
+    pb, routes, lens, finish = _solution(state, seed)
+    pb = pb[:8] + (candidate_lists(state.arrays.dist_tt, 1),)  # one candidate: the granular moves alone miss most
+    p = state.n_pending
+    scratch = [np.zeros(p + 1, np.int64) for _ in range(4)]
+    _, converged, _ = mk.local_search(pb, routes, lens, finish, np.ones(m, bool), np.zeros((2, p), np.int64),
+                                      *scratch, 2**62)
+    assert converged
+    ids = state.task_ids
+    plan_routes = [ids[routes[a, :lens[a]]] for a in range(m)]
+    capable = state.arrays.capable
+    src = int(np.argmax(finish))
+    for i in range(lens[src]):
+        t = int(routes[src, i])
+        for r in range(m):
+            if r == src or not capable[r, t]:
+                continue
+            for pos in range(lens[r] + 1):
+                trial = [rt.copy() for rt in plan_routes]
+                trial[src] = np.delete(trial[src], i)
+                trial[r] = np.insert(trial[r], pos, ids[t])
+                f = naive_finish_times(state, trial)
+                old_max, old_sum = max(finish[src], finish[r]), finish[src] + finish[r]
+                assert not (max(f[src], f[r]) < old_max - 1e-6 or
+                            (max(f[src], f[r]) <= old_max and f[src] + f[r] < old_sum - 1e-6))
