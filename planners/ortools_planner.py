@@ -30,7 +30,14 @@ Model (one OR-Tools vehicle per robot, ``pywrapcp`` routing library):
 - Search: ``PARALLEL_CHEAPEST_INSERTION`` first solution (far better than ``PATH_CHEAPEST_ARC``
   for min-max in our trials), or the warm start when given, then
   ``GUIDED_LOCAL_SEARCH`` until ``time_limit_s`` (default :data:`DEFAULT_TIME_LIMIT_S`) has
-  passed since the call started (model building included).
+  passed since the call started. The limit covers everything: the greedy plan (the fallback and
+  the integer scale), the transit matrices (one per distinct robot speed, shared by the robots
+  of that speed), the model and its closing (``CloseModelWithParameters``); the solver gets
+  what is left, and is not started when nothing is (the fallback is returned). OR-Tools' first
+  solution is interrupted by its time limit (from n = 500 on it usually does not finish
+  within a few seconds, and the fallback is returned). What cannot be cut short is the
+  greedy plan and the model building before the solver starts: O(p^2 + p m) work, about
+  0.6 s of CPU at n = 1000 and 0.7 s at n = 2000 (m = n / 15).
   Guided local search runs until the limit, so results depend on machine speed and are not
   bit-reproducible across runs; ``seed``, ``population`` and ``generations`` are ignored.
   If OR-Tools finds no solution the warm start, else the greedy plan, is returned.
@@ -49,6 +56,7 @@ from planners.problem import Plan, PlanningState, make_plan, tiny_state
 DEFAULT_TIME_LIMIT_S = 5.0
 SPAN_WEIGHT = 100
 _MAX_UNITS = 1e8
+_MIN_SOLVE_S = 0.001  # [s] left after model building below which the solver is not started
 
 
 def _import_ortools():
@@ -64,20 +72,26 @@ def _scale(upper_bound_s: float) -> int:
     return 10 ** max(0, int(math.floor(math.log10(_MAX_UNITS / max(upper_bound_s, 1e-9)))))
 
 
-def _transit_matrices(state: PlanningState, scale: int) -> list[list[list[int]]]:
-    """Per robot, the (p + 2m)^2 integer transit matrix over tasks, start nodes, end nodes."""
+def _transit_matrices(state: PlanningState, scale: int) -> tuple[list[np.ndarray], np.ndarray]:
+    """Integer transit matrices over tasks, start nodes and end nodes ((p + 2m)^2 each), one per distinct robot
+    speed (robot ``a``'s start row and end column in its speed's matrix), and each robot's matrix index (m,).
+
+    A robot only ever uses its own start and end node, so robots of one speed share a matrix: at n = 500,
+    m = 33 this is one matrix instead of 33 (the per-robot copies took 3 s of the time limit to build)."""
     arr = state.arrays
     m, p = arr.capable.shape
     size = p + 2 * m
+    speeds, group = np.unique(arr.speed, return_inverse=True)
     out = []
-    for a in range(m):
+    for g, speed in enumerate(speeds):
         t = np.zeros((size, size))
-        t[:p, :p] = arr.dist_tt / arr.speed[a] + arr.duration[None, :]
-        t[p + a, :p] = arr.dist_from_start[a] / arr.speed[a] + arr.duration
-        t[:p, p + m + a] = arr.dist_to_end[a] / arr.speed[a]
-        t[p + a, p + m + a] = arr.empty_cost[a] / arr.speed[a]
-        out.append(np.rint(t * scale).astype(np.int64).tolist())
-    return out
+        t[:p, :p] = arr.dist_tt / speed + arr.duration[None, :]
+        for a in np.flatnonzero(group == g):
+            t[p + a, :p] = arr.dist_from_start[a] / speed + arr.duration
+            t[:p, p + m + a] = arr.dist_to_end[a] / speed
+            t[p + a, p + m + a] = arr.empty_cost[a] / speed
+        out.append(np.rint(t * scale).astype(np.int64))
+    return out, group.astype(np.int64)
 
 
 WORK_UNIT = "OR-Tools search branches (time-limited: depends on machine speed)"
@@ -101,9 +115,13 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
     if p == 0:
         return make_plan(state, [np.zeros(0, np.int64)] * m, "ortools", seconds=time.perf_counter() - t0)
     scale = _scale(max(greedy.makespan_s, state.makespan(fallback)))
+    matrices, group = _transit_matrices(state, scale)
+    if time.perf_counter() - t0 > float(time_limit_s) - _MIN_SOLVE_S:  # no time left for OR-Tools' own model
+        return make_plan(state, fallback, "ortools", seconds=time.perf_counter() - t0)
     manager = pywrapcp.RoutingIndexManager(p + 2 * m, m, list(range(p, p + m)), list(range(p + m, p + 2 * m)))
     routing = pywrapcp.RoutingModel(manager)
-    callbacks = [routing.RegisterTransitMatrix(mat) for mat in _transit_matrices(state, scale)]
+    registered = [routing.RegisterTransitMatrix(mat.tolist()) for mat in matrices]
+    callbacks = [registered[g] for g in group]
     for a, cb in enumerate(callbacks):
         routing.SetArcCostEvaluatorOfVehicle(cb, a)
     horizon = int(np.rint((arr.ready.max() + 10.0 * greedy.makespan_s + 1.0) * scale))
@@ -128,14 +146,19 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
     params = pywrapcp.DefaultRoutingSearchParameters()
     params.first_solution_strategy = enums.FirstSolutionStrategy.PARALLEL_CHEAPEST_INSERTION
     params.local_search_metaheuristic = enums.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
-    remaining_s = float(time_limit_s) - (time.perf_counter() - t0)  # the limit covers model building too
-    params.time_limit.FromMilliseconds(max(1, int(1000 * remaining_s)))
+    params.time_limit.FromMilliseconds(max(1, int(1000 * (float(time_limit_s) - (time.perf_counter() - t0)))))
+    routing.CloseModelWithParameters(params)  # builds the search structures (O(p^2)): inside the measured time
+    initial = None
     if warm_start is not None:
         local = state.local_index()
-        initial = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(local[int(t)]) for t in r] for r in warm_start], True)
-        solution = routing.SolveFromAssignmentWithParameters(initial, params) if initial else routing.SolveWithParameters(params)
-    else:
-        solution = routing.SolveWithParameters(params)
+        initial = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(local[int(t)]) for t in r] for r in warm_start],
+                                                   True)
+    remaining_s = float(time_limit_s) - (time.perf_counter() - t0)  # the limit covers greedy and model building
+    solution = None
+    if remaining_s >= _MIN_SOLVE_S:  # else the fallback: building alone took the limit
+        params.time_limit.FromMilliseconds(max(1, int(1000 * remaining_s)))
+        solution = routing.SolveFromAssignmentWithParameters(initial, params) if initial else \
+            routing.SolveWithParameters(params)
     if solution is None:
         routes = fallback
     else:

@@ -76,3 +76,33 @@ def test_missing_ortools_gives_install_hint(monkeypatch) -> None:
     state = PlanningState.initial(generate_scenario(5, 2, 1, seed=0))
     with pytest.raises(ImportError, match=r"pip install glocal\[ortools\]"):
         plan_ortools(state)
+
+
+def test_transit_matrices_shared_per_speed_give_each_robot_its_own_transits() -> None:
+    """Every arc robot ``a`` can use (tasks, its start row, its end column) has a's own travel time."""
+    from glocal_env.scenario import Scenario
+    from planners.ortools_planner import _transit_matrices
+
+    sc = _scenario(6, 3, 2, 7, "start")
+    sc = Scenario(**{**sc.to_arrays(), "agent_speed_mps": np.array([5.0, 10.0, 5.0])})
+    state = _replanning_state(sc, 7)
+    arr = state.arrays
+    m, p = arr.capable.shape
+    matrices, group = _transit_matrices(state, 1000)
+    assert len(matrices) == 2 and group.tolist() == [0, 1, 0]
+    for a in range(m):
+        t = matrices[group[a]]
+        v = arr.speed[a]
+        assert np.array_equal(t[:p, :p], np.rint(1000 * (arr.dist_tt / v + arr.duration[None, :])))
+        assert np.array_equal(t[p + a, :p], np.rint(1000 * (arr.dist_from_start[a] / v + arr.duration)))
+        assert np.array_equal(t[:p, p + m + a], np.rint(1000 * arr.dist_to_end[a] / v))
+        assert t[p + a, p + m + a] == np.rint(1000 * arr.empty_cost[a] / v)
+
+
+def test_a_limit_spent_before_the_solver_returns_the_fallback() -> None:
+    from planners.greedy import plan_greedy
+
+    state = PlanningState.initial(generate_scenario(60, 5, seed=2))
+    result = plan_ortools(state, time_limit_s=1e-6)
+    assert [r.tolist() for r in result.routes] == [r.tolist() for r in plan_greedy(state).routes]
+    assert result.seconds < 1.0
