@@ -110,7 +110,7 @@ def bench_generated(sizes: list[int], seeds: list[int], with_ortools: bool) -> l
     return out
 
 
-def bench_tsplib(seconds: float | None, generations: int, seed: int) -> list[dict]:
+def bench_tsplib(seconds: float | None, generations: int, seed: int, population: int | None = None) -> list[dict]:
     from glocal_env.scenario_io import read_tsplib
 
     out = []
@@ -119,13 +119,14 @@ def bench_tsplib(seconds: float | None, generations: int, seed: int) -> list[dic
         for m, ref in refs.items():
             state = PlanningState.initial(read_tsplib(SHARED / "tsplib" / f"{name}.tsp", m))
             lower = 2.0 * float(state.arrays.dist_from_start.max())
-            res = _run(state, "memetic", seed, time_limit_s=seconds, generations=None if seconds else generations)
+            res = _run(state, "memetic", seed, time_limit_s=seconds, generations=None if seconds else generations,
+                       population=population)
             gap = 100.0 * (res["makespan"] / ref - 1.0)
             out.append({"instance": name, "m": m, "reference": ref, "lower_bound": lower, "gap_pct": gap, **res})
             rows.append([name, m, f"{ref:.2f}", f"{lower:.2f}", f"{res['makespan']:.2f}", f"{gap:+.2f}",
                          f"{res['seconds']:.1f}", f"{res['cpu_s']:.1f}", res["generations"]])
     gaps = [r["gap_pct"] for r in out]
-    _table(f"(b) TSPLIB min-max mTSP, memetic seed {seed}, "
+    _table(f"(b) TSPLIB min-max mTSP, memetic seed {seed}, population {population or 'default'}, "
            f"{f'{generations} generations' if seconds is None else f'time limit {seconds:g} s'}",
            ["instance", "m", "reference", "trivial LB", "memetic", "gap %", "s", "cpu", "gens"], rows)
     print(f"max gap {max(gaps):+.2f} %, mean gap {np.mean(gaps):+.2f} %")
@@ -209,6 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-ortools", action="store_true", help="skip OR-Tools in (a)")
     ap.add_argument("--tsplib-generations", type=int, default=60,
                     help="memetic generations per TSPLIB case (deterministic budget)")
+    ap.add_argument("--tsplib-population", type=int, default=None, help="memetic population per TSPLIB case")
     ap.add_argument("--tsplib-seconds", type=float, default=0.0,
                     help="memetic time limit per TSPLIB case [s] instead of --tsplib-generations (0: off)")
     ap.add_argument("--ectsp", nargs="+", type=int, default=[4, 5])
@@ -237,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     if "generated" in args.sections:
         results["generated"] = bench_generated(args.sizes, args.seeds, not args.no_ortools)
     if "tsplib" in args.sections:
-        results["tsplib"] = bench_tsplib(args.tsplib_seconds or None, args.tsplib_generations, args.seeds[0])
+        results["tsplib"] = bench_tsplib(args.tsplib_seconds or None, args.tsplib_generations, args.seeds[0],
+                                         args.tsplib_population)
     if "ectsp" in args.sections:
         results["ectsp"] = bench_ectsp(args.ectsp, args.ectsp_seconds, args.ortools_long_s, args.seeds[0])
     if "ectsp-full" in args.sections:
