@@ -1,7 +1,12 @@
 """Cost growth with the number of tasks: planners, time limits, the simulator and the environment.
 
     python benchmarks/bench_scale.py [--sizes 50 150 500 1000 2000] [--ectsp 7 8 9] [--limits 1 10 60]
-                                     [--out scale.json]
+                                     [--sections planners simulator] [--planners greedy ga memetic-default
+                                     memetic-limits ortools] [--out scale.json]
+
+``--sections`` and ``--planners`` pick what runs, so the rows can be taken as separate runs (e.g. only
+n = 2000: ``--sizes 2000 --ectsp --sections planners``; only ECTSP 7-9: ``--sizes --ectsp 7 8 9``; only the
+simulator: ``--sections simulator``).
 
 For each instance (generated: ``generate_scenario(n, n // 15, seed=--seed)``; and the authors' ECTSP
 instances, open routes) and each planner row it prints wall seconds, CPU seconds and makespan [s]:
@@ -43,6 +48,7 @@ from planners import PlannerConfig, plan  # noqa: E402
 from planners.problem import PlanningState  # noqa: E402
 
 SHARED = Path(os.environ.get("GLOCAL_SHARED", ROOT.parent / "shared")) / "benchmarks"
+PLANNER_ROWS = ["greedy", "ga", "memetic-default", "memetic-limits", "ortools"]
 
 
 def _instances(args: argparse.Namespace) -> list[tuple[str, PlanningState]]:
@@ -84,14 +90,18 @@ def bench_planners(args: argparse.Namespace, rows: list[dict]) -> None:
     for name, state in _instances(args):
         _ = state.arrays
         n = state.n_pending
-        configs: list[tuple[str, PlannerConfig, float | None]] = [("greedy", PlannerConfig("greedy"), None)]
-        if not args.no_ga:
+        configs: list[tuple[str, PlannerConfig, float | None]] = []
+        if "greedy" in args.planners:
+            configs.append(("greedy", PlannerConfig("greedy"), None))
+        if "ga" in args.planners and not args.no_ga:
             capped = n >= args.ga_cap_from
             configs.append(("ga capped" if capped else "ga", PlannerConfig("ga", time_limit_s=args.ga_cap_s if capped
                                                                            else None), None))
-        configs.append(("memetic default", PlannerConfig("memetic"), None))
-        configs += [(f"memetic {t:g} s", PlannerConfig("memetic", time_limit_s=t), t) for t in args.limits]
-        if not args.no_ortools:
+        if "memetic-default" in args.planners:
+            configs.append(("memetic default", PlannerConfig("memetic"), None))
+        if "memetic-limits" in args.planners:
+            configs += [(f"memetic {t:g} s", PlannerConfig("memetic", time_limit_s=t), t) for t in args.limits]
+        if "ortools" in args.planners and not args.no_ortools:
             limits = args.limits if args.ortools_limits is None else args.ortools_limits
             configs += [(f"ortools {t:g} s", PlannerConfig("ortools", time_limit_s=t), t) for t in limits]
         for label, cfg, limit in configs:
@@ -124,7 +134,10 @@ def bench_simulator(args: argparse.Namespace, rows: list[dict]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[50, 150, 500, 1000, 2000])
+    parser.add_argument("--sizes", type=int, nargs="*", default=[50, 150, 500, 1000, 2000])
+    parser.add_argument("--sections", nargs="+", default=["planners", "simulator"], choices=["planners", "simulator"])
+    parser.add_argument("--planners", nargs="+", default=PLANNER_ROWS, choices=PLANNER_ROWS,
+                        help="planner rows of the planners section")
     parser.add_argument("--ectsp", type=int, nargs="*", default=[7, 8, 9])
     parser.add_argument("--limits", type=float, nargs="+", default=[1.0, 10.0, 60.0], help="time limits [s]")
     parser.add_argument("--seed", type=int, default=0, help="scenario and planner seed")
@@ -139,8 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows: list[dict] = []
     plan(PlanningState.initial(generate_scenario(8, 3, seed=0)), PlannerConfig("memetic", generations=1))
-    bench_planners(args, rows)
-    if args.missions:
+    if "planners" in args.sections:
+        bench_planners(args, rows)
+    if "simulator" in args.sections and args.missions:
         bench_simulator(args, rows)
     print(json.dumps({"max_overrun": max((r["overrun"] for r in rows if "overrun" in r), default=None),
                       "bound_missed": [f"{r['instance']} {r['planner']}" for r in rows if r.get("bound_ok") is False]}))
