@@ -28,14 +28,16 @@ Model (one OR-Tools vehicle per robot, ``pywrapcp`` routing library):
   units, and rounded per arc. The returned plan is re-evaluated exactly with the shared
   evaluator, so the rounding only affects the search, not the reported makespan.
 - Search: ``PARALLEL_CHEAPEST_INSERTION`` first solution (far better than ``PATH_CHEAPEST_ARC``
-  for min-max in our trials), or the warm start when given, then
+  for min-max in our trials), or the warm start when given, or the greedy plan above
+  :data:`PCI_MAX_TASKS` pending tasks, then
   ``GUIDED_LOCAL_SEARCH`` until ``time_limit_s`` (default :data:`DEFAULT_TIME_LIMIT_S`) has
   passed since the call started. The limit covers everything: the greedy plan (the fallback and
   the integer scale), the transit matrices (one per distinct robot speed, shared by the robots
   of that speed), the model and its closing (``CloseModelWithParameters``); the solver gets
   what is left, and is not started when nothing is (the fallback is returned). OR-Tools' first
-  solution is interrupted by its time limit (from n = 500 on it usually does not finish
-  within a few seconds, and the fallback is returned). What cannot be cut short is the
+  solution is interrupted by its time limit, but not promptly at large n (hence
+  :data:`PCI_MAX_TASKS`); from n = 500 on it often does not finish within a few seconds, and
+  the fallback is returned. What cannot be cut short is the
   greedy plan and the model building before the solver starts: O(p^2 + p m) work, about
   0.6 s of CPU at n = 1000 and 0.7 s at n = 2000 (m = n / 15).
   Guided local search runs until the limit, so results depend on machine speed and are not
@@ -56,6 +58,10 @@ from planners.problem import Plan, PlanningState, make_plan, tiny_state
 DEFAULT_TIME_LIMIT_S = 5.0
 SPAN_WEIGHT = 100
 _MAX_UNITS = 1e8
+PCI_MAX_TASKS = 1000
+"""Above this many pending tasks the search starts from the greedy plan instead of OR-Tools' own first solution:
+PARALLEL_CHEAPEST_INSERTION checks the time limit too rarely there (at n = 2000, m = 133 it overran a 10-s limit by
+6 s and found nothing)."""
 _MIN_SOLVE_S = 0.001  # [s] left after model building below which the solver is not started
 
 
@@ -149,9 +155,10 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
     params.time_limit.FromMilliseconds(max(1, int(1000 * (float(time_limit_s) - (time.perf_counter() - t0)))))
     routing.CloseModelWithParameters(params)  # builds the search structures (O(p^2)): inside the measured time
     initial = None
-    if warm_start is not None:
+    start = warm_start if warm_start is not None else (greedy.routes if p > PCI_MAX_TASKS else None)
+    if start is not None:
         local = state.local_index()
-        initial = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(local[int(t)]) for t in r] for r in warm_start],
+        initial = routing.ReadAssignmentFromRoutes([[manager.NodeToIndex(local[int(t)]) for t in r] for r in start],
                                                    True)
     remaining_s = float(time_limit_s) - (time.perf_counter() - t0)  # the limit covers greedy and model building
     solution = None

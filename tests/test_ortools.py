@@ -106,3 +106,13 @@ def test_a_limit_spent_before_the_solver_returns_the_fallback() -> None:
     result = plan_ortools(state, time_limit_s=1e-6)
     assert [r.tolist() for r in result.routes] == [r.tolist() for r in plan_greedy(state).routes]
     assert result.seconds < 1.0
+
+
+def test_large_states_start_from_the_greedy_plan(monkeypatch) -> None:
+    import planners.ortools_planner as op
+
+    monkeypatch.setattr(op, "PCI_MAX_TASKS", 10)
+    state = PlanningState.initial(generate_scenario(30, 4, seed=6))
+    result = plan_ortools(state, time_limit_s=LIMIT_S)
+    _assert_feasible(state, result.routes)
+    assert result.makespan_s == pytest.approx(max(naive_finish_times(state, result.routes)), rel=1e-9)
