@@ -22,7 +22,8 @@ Sections (``--sections``, default all):
 
 Wall times on a shared machine are noisy. Nothing is written unless ``--out FILE.json``.
 
-Example: ``python benchmarks/bench_planners.py --sections tsplib --tsplib-generations 60``
+Example (the README's TSPLIB budget): ``python benchmarks/bench_planners.py --sections tsplib --tsplib-population 25
+--tsplib-generations 240``
 """
 
 from __future__ import annotations
