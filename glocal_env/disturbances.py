@@ -353,8 +353,10 @@ def full_victims(world: World) -> np.ndarray:
     need[world.static.scenario.task_required_capability[world.needed]] = True
     holders = caps[st.agent_alive].sum(axis=0)
     critical = need & (holders < 2)
-    sole = _sole_unit_doers(st, world.static, caps, world.needed)  # precedence units keep a doer
-    return st.executing() & ~(caps & critical).any(axis=1) & ~sole.any(axis=1)
+    victims = st.executing() & ~(caps & critical).any(axis=1)
+    if world.static.precedence is None:  # no precedence units to keep a doer for
+        return victims
+    return victims & ~_sole_unit_doers(st, world.static, caps, world.needed).any(axis=1)
 
 
 class FullFailure(DisturbanceModel):

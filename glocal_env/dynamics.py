@@ -141,15 +141,19 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
         resumed = {a: float(stops[a]) for a in np.flatnonzero(stops <= t_end_s).tolist()}  # NaN compares False
         stops[list(resumed)] = math.nan
         state.stops_active = not np.isnan(stops).all()
-    for a in np.flatnonzero(state.agent_alive & (state.route_len > 0)).tolist():
+    movers = (state.agent_alive & (state.route_len > 0)).nonzero()[0].tolist()
+    if movers:  # per-robot values as Python lists (read and written back once, not per robot)
+        positions, services = state.agent_position_m.tolist(), state.agent_in_service.tolist()
+        lefts, lengths = state.agent_service_left_s.tolist(), state.route_len.tolist()
+    for a in movers:
         if state.stops_active and stops[a] > t_end_s:
             continue  # stopped beyond t_end: stays where it is
         t = max(state.time_s, resumed.get(a, state.time_s)) if resumed else state.time_s
-        x, y = state.agent_position_m[a].tolist()
-        in_service = bool(state.agent_in_service[a])
-        left = float(state.agent_service_left_s[a])
+        x, y = positions[a]
+        in_service = services[a]
+        left = lefts[a]
         v = speed[a]
-        length = int(state.route_len[a])
+        length = lengths[a]
         row = state.route_table[a]
         k = 0
         for j in row[:length].tolist():
@@ -175,20 +179,31 @@ def advance(state: MissionState, static: Static, t_end_s: float) -> list[tuple[f
             state.route_len[a] = length - k
             if k == length:
                 state.agent_finish_s[a] = t + return_leg_m(static, x, y, a) / v
-        state.agent_position_m[a] = (x, y)
-        state.agent_in_service[a] = in_service
-        state.agent_service_left_s[a] = left
+        positions[a] = (x, y)
+        services[a] = in_service
+        lefts[a] = left
+    if movers:
+        state.agent_position_m[:] = positions
+        state.agent_in_service[:] = services
+        state.agent_service_left_s[:] = lefts
     done.sort()
+    events = []
     if done:
         state.last_completion_s = max(state.last_completion_s, done[-1][0])
-    events = []
-    for t_done, a, j in done:
-        state.completions.append((j, a, t_done))
-        if not state.task_done[j]:
-            state.task_done[j] = True
-            state.task_done_s[j] = t_done
-            state.task_done_by[j] = a
-        events.append((t_done, "complete", {"task": j, "robot": a}))
+        flags = state.task_done.tolist()
+        first = []  # (task, time, robot) of first completions, written to the arrays at once
+        for t_done, a, j in done:
+            state.completions.append((j, a, t_done))
+            if not flags[j]:
+                flags[j] = True
+                first.append((j, t_done, a))
+            events.append((t_done, "complete", {"task": j, "robot": a}))
+        if first:
+            tasks, times, robots = zip(*first)
+            tasks = list(tasks)
+            state.task_done[tasks] = True
+            state.task_done_s[tasks] = times
+            state.task_done_by[tasks] = robots
     if resumed:
         events += [(t, "resume", {"robot": a}) for a, t in sorted(resumed.items())]
         events.sort(key=lambda e: e[0])

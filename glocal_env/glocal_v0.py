@@ -114,6 +114,7 @@ class GlocalParallelEnv(ParallelEnv):
         self.state_space = spaces.Box(-np.inf, np.inf, (_STATE_AGENT_COLS * m + _STATE_EXTRA + n,), np.float32)
         self.mission: Mission | None = None
         self._estimate_s = 0.0
+        self._reward_scale_s = 1.0  # set by reset (reward_scale_s or the initial plan's makespan)
         self._seed_rng = np.random.default_rng()
 
     # -- spaces --------------------------------------------------------------------------
@@ -141,6 +142,8 @@ class GlocalParallelEnv(ParallelEnv):
         negotiate = True if options is None else options.get("negotiate", True)  # other keys are ignored
         self.mission = Mission(self.config, mission_seed, negotiate=negotiate)
         self._estimate_s = 0.0
+        self._reward_scale_s = self.config.reward_scale_s or max(float(self.mission.initial.makespan_s),
+                                                                 self.config.tick_s)
         self.agents = list(self.possible_agents)  # a robot failing before the first round terminates at step 1
         infos = self._infos(self.agents, None)
         return self._observations(self.agents), infos
@@ -173,8 +176,7 @@ class GlocalParallelEnv(ParallelEnv):
         before = self.agents
         outcome = mission.resolve(np.array(bids)) if mission.pending is not None else None
         estimate = mission.makespan_s
-        scale = self.config.reward_scale_s or max(float(mission.initial.makespan_s), self.config.tick_s)
-        reward = float(-(estimate - self._estimate_s) / scale)
+        reward = float(-(estimate - self._estimate_s) / self._reward_scale_s)
         self._estimate_s = estimate
         if mission.done:
             terminations = dict.fromkeys(before, True)

@@ -225,10 +225,11 @@ class Mission:
             if due is not None:
                 t_f, s = max(due[0], st.time_s), due[1]
                 dynamics.advance(st, self.static, min(t_f, max(st.time_s, st.makespan_estimate_s)))
-                if not st.executing().any() and self._flight is not None:  # idle until the plan comes
+                busy = st.executing().any()
+                if not busy and self._flight is not None:  # idle until the plan comes
                     self._background_arrival()
                     continue
-                if not st.executing().any():  # the robots have finished: nothing more is injected
+                if not busy:  # the robots have finished: nothing more is injected
                     self._schedule.drop()
                     continue
                 dynamics.advance(st, self.static, t_f)
