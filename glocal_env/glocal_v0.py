@@ -181,6 +181,9 @@ class GlocalParallelEnv(ParallelEnv):
         if mission.done:
             terminations = dict.fromkeys(before, True)
             self.agents = []
+        elif np.count_nonzero(mission.state.agent_alive) == len(before):  # nobody failed (robots never recover)
+            terminations = dict.fromkeys(before, False)
+            self.agents = list(before)
         else:
             alive = mission.state.agent_alive.tolist()
             terminations = {a: not alive[mapping[a]] for a in before}
