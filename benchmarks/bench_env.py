@@ -15,7 +15,8 @@
   median whole-mission times (target: 3 of each kind within 2x of full failures alone).
 
 Both wall-clock and process CPU time are printed: on a busy machine the CPU time is the
-closer estimate of what the code costs (wall time includes waiting for a core).
+closer estimate of what the code costs (wall time includes waiting for a core). To compare
+source trees on a shared machine run them interleaved: ``benchmarks/bench_env_ab.py``.
 """
 
 from __future__ import annotations
