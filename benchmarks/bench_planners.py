@@ -15,10 +15,11 @@ Sections (``--sections``, default all):
 - ``ectsp-full``: the authors' full problem (``read_ectsp(..., full=True)``: precedence,
   destination depots, J = f_m + 0.1 f_s) on ``--full-instances`` (default 0-9) against their
   best-known J (:data:`ECTSP_BEST_KNOWN`): greedy; memetic on every seed of ``--seeds`` at
-  ``--full-generations`` (default: the planner's default budget) stopped at ``--full-seconds``
-  of wall time (default 60, the issue's limit); the paper's GA at the paper's budget (500 x
-  5000, first seed; ``--no-full-ga`` skips it); OR-Tools at the first seed's memetic wall time
-  and at ``--full-seconds`` (``--no-full-ortools`` skips both).
+  ``--full-generations`` (default: the planner's deterministic default budget; the issue allows
+  60 s per instance, and the CPU column shows the budget fits; ``--full-memetic-seconds`` adds a
+  wall-time cap); the paper's GA at the paper's budget (500 x 5000, first seed); OR-Tools at
+  ``--full-seconds`` (default 60) and at the first seed's memetic wall time (``--full-planners``
+  picks among greedy, memetic, ga, ortools, ortools-same).
 
 Wall times on a shared machine are noisy. Nothing is written unless ``--out FILE.json``.
 
@@ -164,11 +165,11 @@ def _cell(res: dict, key: str, best: float | None, timed: bool = False) -> str:
     return f"{r['objective']:.1f}{gap}" + (f", {r['seconds']:.1f} / {r['cpu_s']:.1f} s" if timed else "")
 
 
-def bench_ectsp_full(instances: list[int], seconds: float, generations: int, seeds: list[int], with_ga: bool,
-                     with_ortools: bool) -> list[dict]:
-    """The authors' full ECTSP: memetic (``generations`` x default population, stopped at ``seconds`` of wall
-    time) on every seed; greedy; the paper's GA (500 x 5000, first seed); OR-Tools at the first seed's memetic
-    wall time and at ``seconds``."""
+def bench_ectsp_full(instances: list[int], seconds: float, generations: int, memetic_seconds: float,
+                     seeds: list[int], planners: list[str]) -> list[dict]:
+    """The authors' full ECTSP, ``planners`` of: greedy; memetic (``generations`` x default population, stopped
+    at ``memetic_seconds`` of wall time unless 0) on every seed; the paper's GA (500 x 5000, first seed); OR-Tools at ``seconds``
+    (``ortools``) and at the first seed's memetic wall time (``ortools-same``)."""
     from glocal_env.scenario_io import read_ectsp
 
     out = []
@@ -176,16 +177,18 @@ def bench_ectsp_full(instances: list[int], seconds: float, generations: int, see
     for k in instances:
         state = PlanningState.initial(read_ectsp(SHARED / "ectsp" / f"instance_{k}", full=True))
         best = ECTSP_BEST_KNOWN.get(k)
-        res = {"greedy": _run(state, "greedy", seeds[0])}
-        for s in seeds:
-            res[f"memetic_seed{s}"] = _run(state, "memetic", s, generations=generations, time_limit_s=seconds)
+        res = {"greedy": _run(state, "greedy", seeds[0])} if "greedy" in planners else {}
+        for s in seeds if "memetic" in planners else []:
+            res[f"memetic_seed{s}"] = _run(state, "memetic", s, generations=generations,
+                                           time_limit_s=memetic_seconds or None)
             print(f"  instance {k} memetic seed {s}: {_cell(res, f'memetic_seed{s}', best, True)}, "
                   f"{res[f'memetic_seed{s}']['generations']} generations", flush=True)
-        if with_ga:
+        if "ga" in planners:
             res["ga"] = _run(state, "ga", seeds[0])
-        if with_ortools:
+        if "ortools-same" in planners and "memetic" in planners:
             same = max(res[f"memetic_seed{seeds[0]}"]["seconds"], 0.1)
             res["ortools_same"] = _run(state, "ortools", seeds[0], time_limit_s=same)
+        if "ortools" in planners:
             res["ortools_long"] = _run(state, "ortools", seeds[0], time_limit_s=seconds)
         out.append({"instance": k, "n": state.n_pending, "m": state.scenario.n_agents, "best_known": best,
                     "pairs": int(state.precedence.pairs.shape[0]), **res})
@@ -194,8 +197,9 @@ def bench_ectsp_full(instances: list[int], seconds: float, generations: int, see
                      _cell(res, "ga", best, True), _cell(res, "ortools_same", best), _cell(res, "ortools_long", best),
                      _cell(res, "greedy", best)])
         print("  ".join(map(str, rows[-1])), flush=True)  # progress: one line per instance
+    limit = f" stopped at {memetic_seconds:g} s" if memetic_seconds else ""
     _table(f"(d) full ECTSP: J = f_m + 0.1 f_s [s] (gap to the authors' best-known), wall / CPU s; memetic "
-           f"{generations} generations stopped at {seconds:g} s; ga 500 x 5000 (seed {seeds[0]}); ortools-same = "
+           f"{generations} generations{limit}; ga 500 x 5000 (seed {seeds[0]}); ortools-same = "
            f"memetic seed {seeds[0]}'s wall time, ortools-long {seconds:g} s",
            ["instance", "n", "m", "authors", *(f"memetic seed {s}" for s in seeds), "ga (paper budget)",
             "ortools-same", "ortools-long", "greedy"], rows)
@@ -218,12 +222,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ectsp-seconds", type=float, default=5.0, help="equal wall time for memetic and OR-Tools [s]")
     ap.add_argument("--ortools-long-s", type=float, default=0.0, help="also run OR-Tools this long on ECTSP (0: skip)")
     ap.add_argument("--full-instances", nargs="+", type=int, default=list(range(10)))
-    ap.add_argument("--full-seconds", type=float, default=60.0,
-                    help="ectsp-full: memetic's time limit and OR-Tools' long run [s] (the issue: at most 60 s)")
+    ap.add_argument("--full-seconds", type=float, default=60.0, help="ectsp-full: OR-Tools' long run [s]")
     ap.add_argument("--full-generations", type=int, default=DEFAULT_GENERATIONS,
-                    help="ectsp-full: memetic generations (default: the planner's), stopped at --full-seconds")
-    ap.add_argument("--no-full-ga", action="store_true", help="skip the paper's GA in ectsp-full")
-    ap.add_argument("--no-full-ortools", action="store_true", help="skip OR-Tools in ectsp-full")
+                    help="ectsp-full: memetic generations (default: the planner's; deterministic)")
+    ap.add_argument("--full-memetic-seconds", type=float, default=0.0,
+                    help="ectsp-full: also stop memetic at this wall time [s] (0: no limit, the deterministic budget)")
+    ap.add_argument("--full-planners", nargs="+", default=["greedy", "memetic", "ga", "ortools", "ortools-same"],
+                    choices=["greedy", "memetic", "ga", "ortools", "ortools-same"],
+                    help="ectsp-full: which planners to run (ortools: --full-seconds; ortools-same: the first "
+                         "seed's memetic wall time, needs memetic)")
     ap.add_argument("--out", type=Path, help="write all results as JSON here")
     args = ap.parse_args(argv)
     if {"tsplib", "ectsp", "ectsp-full"} & set(args.sections) and not SHARED.is_dir():
@@ -246,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         results["ectsp"] = bench_ectsp(args.ectsp, args.ectsp_seconds, args.ortools_long_s, args.seeds[0])
     if "ectsp-full" in args.sections:
         results["ectsp-full"] = bench_ectsp_full(args.full_instances, args.full_seconds, args.full_generations,
-                                                 args.seeds, not args.no_full_ga, not args.no_full_ortools)
+                                                 args.full_memetic_seconds, args.seeds, args.full_planners)
     if args.out:
         args.out.write_text(json.dumps(results, indent=2))
     return 0
