@@ -15,6 +15,25 @@ Acceptance (all moves): a move that changes the set S of routes (one or two) is 
 when ``max(finish[S])`` strictly drops, or stays and ``sum(finish[S])`` drops. Each
 accepted move therefore decreases the descending-sorted finish-time vector
 lexicographically: the makespan never rises and the search cannot cycle.
+
+Constrained states (the full ECTSP: precedence pairs and/or an objective with a sum term) use
+the same kernels with ``con`` (:func:`constraints`) instead of ``None``; every ``if con is not
+None`` block is then compiled in, while numba prunes it from the unconstrained specialisation
+(``con`` typed ``None``), whose plans and speed are those of the min-max search. With ``con``:
+
+- a *unit* is a precedence group (tasks linked by pairs; one robot does it, in order) or a task
+  in no pair; inter-route moves never split a unit: single-task relocations and swaps skip
+  grouped tasks, and :func:`relocate_unit_from` moves a whole group, re-inserting its tasks in
+  topological order each at its cheapest position after its predecessors
+  (:func:`planners._kernels.insert_group`); 2-opt and or-opt only make moves that keep every
+  route's order precedence-feasible (:func:`_reversal_keeps_order`, :func:`_segment_window`),
+  so a pair's tasks need not be adjacent;
+- with a sum term (``w_sum > 0``) a move is kept when it lowers ``w_max * max(rest, max_S) +
+  w_sum * sum_S`` (:func:`_keys`; ``rest`` the largest finish time of the other live robots),
+  i.e. ``J = w_max f_m + w_sum f_s``: J strictly drops with every move. Without a sum term the
+  min-max rule stays;
+- mutations are ruin-and-recreate over units (:func:`mutate_units`), starts random unit
+  insertions (:func:`random_plan`), and the population is ranked by ``(J, sum)`` (:func:`score`).
 """
 
 from __future__ import annotations
@@ -73,8 +92,9 @@ def _better(new_max, new_sum, old_max, old_sum):
 
 
 @njit(cache=True)
-def two_opt(pb, a, route, n):
-    """First-improvement 2-opt (segment reversal) on robot a's route until no move helps."""
+def two_opt(pb, a, route, n, con):
+    """First-improvement 2-opt (segment reversal) on robot a's route until no move helps (with ``con``: only
+    reversals that keep the route's order precedence-feasible)."""
     dist, start_row, end_row = pb[0], pb[1][a], pb[2][a]
     any_move = False
     improved = True
@@ -88,6 +108,9 @@ def two_opt(pb, a, route, n):
                 row_q = end_row if j + 1 == n else dist[route[j + 1]]
                 delta = row_p[rj] + row_q[ri] - row_p[ri] - row_q[rj]
                 if delta < -_EPS:
+                    if con is not None:
+                        if not _reversal_keeps_order(route, i, j, con):
+                            continue
                     lo, hi = i, j
                     while lo < hi:
                         route[lo], route[hi] = route[hi], route[lo]
@@ -100,10 +123,11 @@ def two_opt(pb, a, route, n):
 
 
 @njit(cache=True)
-def or_opt(pb, a, route, n, buf):
+def or_opt(pb, a, route, n, buf, con):
     """Or-opt: move a segment of 1-3 tasks (possibly reversed) elsewhere in the same route.
 
-    Takes the first improving move, repeats until none; ``buf`` is scratch (>= n).
+    Takes the first improving move, repeats until none; ``buf`` is scratch (>= n). With ``con``, only
+    to slots (and in directions) that keep the route's order precedence-feasible (:func:`_segment_window`).
     """
     dist, start_row, end_row = pb[0], pb[1][a], pb[2][a]
     any_move = False
@@ -127,9 +151,15 @@ def or_opt(pb, a, route, n, buf):
                 best_delta = -_EPS
                 best_k = -1
                 best_rev = False
+                lo, hi, rev_ok = 0, rest_n, True
+                if con is not None:
+                    lo, hi, rev_ok = _segment_window(route, n, i, seg, con)
                 for k in range(rest_n + 1):
                     if k == i:
                         continue
+                    if con is not None:
+                        if k < lo or k > hi:
+                            continue
                     u = -1 if k == 0 else (route[k - 1] if k - 1 < i else route[k - 1 + seg])
                     row_u = start_row if k == 0 else dist[u]
                     if k == rest_n:
@@ -143,6 +173,9 @@ def or_opt(pb, a, route, n, buf):
                         d_s0v = row_s0[v]
                     fwd = row_u[s0] + d_s1v - base - gain
                     rev = row_u[s1] + d_s0v - base - gain
+                    if con is not None:
+                        if not rev_ok:
+                            rev = np.inf
                     if fwd < best_delta:
                         best_delta, best_k, best_rev = fwd, k, False
                     if rev < best_delta:
@@ -167,7 +200,7 @@ def or_opt(pb, a, route, n, buf):
 
 
 @njit(cache=True)
-def intra(pb, a, routes, lens, finish, buf):
+def intra(pb, a, routes, lens, finish, buf, con):
     """2-opt and or-opt on robot a until neither helps; refreshes finish[a]. Returns a work estimate
     (about one unit per candidate move looked at) for the local search's budget, and whether the route
     changed."""
@@ -177,8 +210,8 @@ def intra(pb, a, routes, lens, finish, buf):
     if n >= 2:
         moved = True
         while moved:
-            moved = two_opt(pb, a, routes[a], n)
-            moved = or_opt(pb, a, routes[a], n, buf) or moved
+            moved = two_opt(pb, a, routes[a], n, con)
+            moved = or_opt(pb, a, routes[a], n, buf, con) or moved
             changed = changed or moved
             work += 4 * n * n
     finish[a] = _rt(pb, a, routes[a], n)
@@ -277,13 +310,15 @@ def _best_insertion_from(pb, a, route, n, j, base):
 
 
 @njit(cache=True)
-def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip):
+def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip, con):
     """Best relocation of one task of robot ``src`` into another robot.
 
     Granular (``exhaustive`` False): task ``t`` goes right before or after one of its
     ``k`` nearest tasks (``pb[8]``) in another route, or into an empty robot; O(n_src k).
     Exhaustive: every position of every robot. Candidates are screened with arc deltas.
     Robots ``r`` with ``skip[r]`` ((m,) bool) are not looked at (known to have no improving move).
+    With ``con``: tasks of precedence groups stay (:func:`relocate_unit_from` moves them) and moves are
+    judged by :func:`_keys`.
     Returns ``(i, r, pos, work)``: move ``routes[src, i]`` before ``routes[r, pos]``; r = -1: none.
     """
     neighbors = pb[8]
@@ -293,23 +328,37 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip):
     best_i, best_r, best_pos = -1, -1, -1
     best_max, best_sum = np.inf, np.inf
     work = 0
+    top = (-1, -1, -1)
+    if con is not None:
+        top = _top3(finish, con[7])
     for i in range(n):
         t = routes[src, i]
+        if con is not None:
+            if con[0][t] >= 0:
+                continue
         f_src = _finish_without(pb, src, routes[src], n, i, finish[src])
         if exhaustive:
             for r in range(m):
                 if r == src or skip[r] or not _allowed(pb, r, t):
                     continue
                 # insertion never shortens a route (triangle inequality): prune on the bound
-                if finish[r] + pb[5][t] > min(max(finish[src], finish[r]), best_max):
-                    continue
+                if con is None:
+                    if finish[r] + pb[5][t] > min(max(finish[src], finish[r]), best_max):
+                        continue
+                else:
+                    if _pruned(con, _rest_max(finish, top, src, r), finish[src], finish[r], f_src,
+                               finish[r] + pb[5][t], best_max):
+                        continue
                 pos, f_r = _best_insertion_from(pb, r, routes[r], lens[r], t, finish[r])
                 work += lens[r] + 1
                 old_max = max(finish[src], finish[r])
                 new_max = max(f_src, f_r)
                 new_sum = f_src + f_r
-                if _better(new_max, new_sum, old_max, finish[src] + finish[r]) and _lt(new_max, new_sum, best_max,
-                                                                                         best_sum):
+                old_sum = finish[src] + finish[r]
+                if con is not None:
+                    new_max, new_sum, old_max, old_sum = _keys(con, _rest_max(finish, top, src, r), new_max, new_sum,
+                                                               old_max, old_sum)
+                if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
                     best_i, best_r, best_pos, best_max, best_sum = i, r, pos, new_max, new_sum
             continue
         for q in range(neighbors.shape[1]):
@@ -318,8 +367,14 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip):
             if r == src or skip[r] or not _allowed(pb, r, t):
                 continue
             work += 1
-            if finish[r] + duration[t] > min(max(finish[src], finish[r]), best_max):
-                continue
+            rest = 0.0
+            if con is None:
+                if finish[r] + duration[t] > min(max(finish[src], finish[r]), best_max):
+                    continue
+            else:
+                rest = _rest_max(finish, top, src, r)
+                if _pruned(con, rest, finish[src], finish[r], f_src, finish[r] + duration[t], best_max):
+                    continue
             k = loc[1, v]
             rr = routes[r]
             d_tv = dist[t, v]
@@ -337,7 +392,10 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip):
                 f_r = finish[r] + (delta_after if side else delta_before) / speed[r] + duration[t]
                 new_max = max(f_src, f_r)
                 new_sum = f_src + f_r
-                if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
+                o_max, o_sum = old_max, old_sum
+                if con is not None:
+                    new_max, new_sum, o_max, o_sum = _keys(con, rest, new_max, new_sum, old_max, old_sum)
+                if _better(new_max, new_sum, o_max, o_sum) and _lt(new_max, new_sum, best_max, best_sum):
                     best_i, best_r, best_pos, best_max, best_sum = i, r, k + side, new_max, new_sum
         for r in range(m):
             if lens[r] == 0 and r != src and not skip[r] and _allowed(pb, r, t):
@@ -345,28 +403,39 @@ def relocate_from(pb, src, routes, lens, finish, loc, exhaustive, skip):
                 f_r = finish[r] + _insertion_delta(pb, r, routes[r], 0, 0, t) / pb[4][r] + pb[5][t]
                 new_max = max(f_src, f_r)
                 new_sum = f_src + f_r
-                if _better(new_max, new_sum, max(finish[src], finish[r]), finish[src] + finish[r]) and _lt(
-                        new_max, new_sum, best_max, best_sum):
+                old_max = max(finish[src], finish[r])
+                old_sum = finish[src] + finish[r]
+                if con is not None:
+                    new_max, new_sum, old_max, old_sum = _keys(con, _rest_max(finish, top, src, r), new_max, new_sum,
+                                                               old_max, old_sum)
+                if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
                     best_i, best_r, best_pos, best_max, best_sum = i, r, 0, new_max, new_sum
     return best_i, best_r, best_pos, work + n
 
 
 @njit(cache=True)
-def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r, skip):
+def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r, skip, con):
     """Best exchange of a task ``t`` of ``src`` with one of its ``k`` nearest tasks ``v`` in another robot,
     each re-inserted at its best position in its new route; robots ``r`` with ``skip[r]`` are not looked at.
 
     Returns ``(i, r, k, pos_in_src, pos_in_r, work)``: ``routes[src, i]`` and ``routes[r, k]`` are exchanged,
     ``v`` going before position ``pos_in_src`` of src without ``t`` and ``t`` before ``pos_in_r`` of r
-    without ``v``; r = -1: none.
+    without ``v``; r = -1: none. With ``con``: single tasks only (no task of a precedence group), judged
+    by :func:`_keys`.
     """
     neighbors = pb[8]
     n = lens[src]
     best_i, best_r, best_k, best_pi, best_pk = -1, -1, -1, -1, -1
     best_max, best_sum = np.inf, np.inf
     work = 0
+    top = (-1, -1, -1)
+    if con is not None:
+        top = _top3(finish, con[7])
     for i in range(n):
         t = routes[src, i]
+        if con is not None:
+            if con[0][t] >= 0:
+                continue
         f_src_wo = _finish_without(pb, src, routes[src], n, i, finish[src])
         copied = False
         for q in range(neighbors.shape[1]):
@@ -374,6 +443,9 @@ def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r, skip):
             r = loc[0, v]
             if r == src or skip[r] or not _allowed(pb, r, t) or not _allowed(pb, src, v):
                 continue
+            if con is not None:
+                if con[0][v] >= 0:
+                    continue
             work += 1
             k = loc[1, v]
             nr = lens[r]
@@ -392,20 +464,32 @@ def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r, skip):
                 else:
                     gain = pb[0][rr[k - 1], v] + pb[0][v, rr[k + 1]] - pb[0][rr[k - 1], rr[k + 1]]
                 f_r_wo = finish[r] - gain / pb[4][r] - pb[5][v]
-            if f_src_wo + pb[5][v] > bound or f_r_wo + pb[5][t] > bound:
-                continue
+            rest = 0.0
+            if con is None:
+                if f_src_wo + pb[5][v] > bound or f_r_wo + pb[5][t] > bound:
+                    continue
+            else:
+                rest = _rest_max(finish, top, src, r)
+                if _pruned(con, rest, finish[src], finish[r], f_src_wo + pb[5][v], f_r_wo + pb[5][t], best_max):
+                    continue
             if not copied:
                 _copy_without(routes[src], n, i, buf_src)
                 copied = True
             p_src, f_src = _best_insertion_from(pb, src, buf_src, n - 1, v, f_src_wo)
             work += n
-            if f_src >= old_max and f_src >= best_max:
-                continue
+            if con is None:
+                if f_src >= old_max and f_src >= best_max:
+                    continue
+            else:
+                if _pruned(con, rest, finish[src], finish[r], f_src, f_r_wo + pb[5][t], best_max):
+                    continue
             _copy_without(routes[r], nr, k, buf_r)
             p_r, f_r = _best_insertion_from(pb, r, buf_r, nr - 1, t, f_r_wo)
             work += 2 * nr
             new_max = max(f_src, f_r)
             new_sum = f_src + f_r
+            if con is not None:
+                new_max, new_sum, old_max, old_sum = _keys(con, rest, new_max, new_sum, old_max, old_sum)
             if _better(new_max, new_sum, old_max, old_sum) and _lt(new_max, new_sum, best_max, best_sum):
                 best_i, best_r, best_k, best_pi, best_pk = i, r, k, p_src, p_r
                 best_max, best_sum = new_max, new_sum
@@ -413,14 +497,20 @@ def swap_from(pb, src, routes, lens, finish, loc, buf_src, buf_r, skip):
 
 
 @njit(cache=True)
-def _commit(pb, src, r, routes, lens, finish, keep_src, keep_r):
+def _commit(pb, src, r, routes, lens, finish, keep_src, keep_r, con):
     """Keep the move just applied to robots ``src`` and ``r`` if their exact finish times pass the acceptance
-    test against the old ones; otherwise restore ``keep_src`` / ``keep_r`` (copies of the old routes)."""
+    test against the old ones (with ``con``: on :func:`_keys`); otherwise restore ``keep_src`` / ``keep_r``
+    (copies of the old routes)."""
     old_max = max(finish[src], finish[r])
     old_sum = finish[src] + finish[r]
     f_src = _rt(pb, src, routes[src], lens[src])
     f_r = _rt(pb, r, routes[r], lens[r])
-    if _better(max(f_src, f_r), f_src + f_r, old_max, old_sum):
+    new_max = max(f_src, f_r)
+    new_sum = f_src + f_r
+    if con is not None:
+        new_max, new_sum, old_max, old_sum = _keys(con, _rest_max(finish, _top3(finish, con[7]), src, r), new_max,
+                                                   new_sum, old_max, old_sum)
+    if _better(new_max, new_sum, old_max, old_sum):
         finish[src] = f_src
         finish[r] = f_r
         return True
@@ -445,7 +535,7 @@ def _touched(no_move, a):
 
 
 @njit(cache=True)
-def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, keep_b, budget):
+def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, keep_b, budget, con):
     """Variable-neighbourhood descent focused on the longest route, resumable.
 
     Every route flagged in ``dirty`` (m,) bool is made 2-opt / or-opt optimal (and unflagged);
@@ -466,6 +556,9 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
     The search also stops, between steps, once ``budget`` work units (about one per candidate
     looked at) are spent: the solution is then valid (exact ``finish``) and calling again resumes.
     ``loc`` (2, p), ``buf_*`` (p + 1,) and ``keep_*`` (p + 1,) are scratch.
+    With ``con`` (module docstring): moves keep units whole and orders feasible, a robot without a
+    single-task move tries :func:`relocate_unit_from`, and with a sum term in J every robot (not only
+    the longest) tries swaps.
     Returns ``(moves made, converged, work spent)``.
     """
     m = lens.shape[0]
@@ -483,7 +576,7 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
                 if dirty[a]:
                     if work >= budget:
                         return moves, False, work
-                    w, changed = intra(pb, a, routes, lens, finish, buf_a)
+                    w, changed = intra(pb, a, routes, lens, finish, buf_a, con)
                     work += w
                     if changed:
                         index_routes(routes, lens, loc, a)
@@ -493,16 +586,23 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
             intra_first = False
         order = np.argsort(-finish, kind="mergesort")
         moved = False
+        if con is not None:
+            if con[9] > 0.0:  # with a sum term a move also depends on the other robots (``rest``): no pair cache
+                relocated[:, :] = False
+                exhausted[:, :] = False
         for s in range(m):
             src = order[s]
             if lens[src] == 0:
                 continue
-            i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, False, relocated[src])
+            i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, False, relocated[src], con)
             work += w
             if r < 0:
                 relocated[src, :] = True
-            if r < 0 and s == 0:
-                i, r, k, pi, pk, w = swap_from(pb, src, routes, lens, finish, loc, buf_a, buf_b, exhausted[src])
+            swap_here = s == 0
+            if con is not None:
+                swap_here = s == 0 or con[9] > 0.0
+            if r < 0 and swap_here:
+                i, r, k, pi, pk, w = swap_from(pb, src, routes, lens, finish, loc, buf_a, buf_b, exhausted[src], con)
                 work += w
                 swap_found = r >= 0
                 if r >= 0:
@@ -514,21 +614,37 @@ def local_search(pb, routes, lens, finish, dirty, loc, buf_a, buf_b, keep_a, kee
                     _insert_at(routes, lens, src, pi, v)
                     _remove_at(routes, lens, r, k)
                     _insert_at(routes, lens, r, pk, t)
-                    if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b):
+                    if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b, con):
                         r = -1
                     pos = -1
-                if r < 0:
-                    i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, True, exhausted[src])
+                if r < 0 and s == 0:
+                    i, r, pos, w = relocate_from(pb, src, routes, lens, finish, loc, True, exhausted[src], con)
                     work += w
                     if r < 0 and not swap_found:
                         exhausted[src, :] = True
+            if con is not None:
+                if r < 0:
+                    t, r, w = relocate_unit_from(pb, src, routes, lens, finish, con, buf_a, buf_b)
+                    work += w
+                    if r >= 0:
+                        _keep(routes, lens, src, keep_a)
+                        _keep(routes, lens, r, keep_b)
+                        na = remove_unit(routes[src], lens[src], t, con, buf_a)
+                        nb, _ = insert_unit(pb, r, routes[r], lens[r], t, con, buf_b)
+                        routes[src, :na] = buf_a[:na]
+                        lens[src] = na
+                        routes[r, :nb] = buf_b[:nb]
+                        lens[r] = nb
+                        if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b, con):
+                            r = -1
+                        pos = -1
             if r >= 0 and pos >= 0:
                 _keep(routes, lens, src, keep_a)
                 _keep(routes, lens, r, keep_b)
                 t = routes[src, i]
                 _remove_at(routes, lens, src, i)
                 _insert_at(routes, lens, r, pos, t)
-                if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b):
+                if not _commit(pb, src, r, routes, lens, finish, keep_a, keep_b, con):
                     r = -1
             if r >= 0:
                 dirty[src] = True
@@ -759,8 +875,16 @@ def _lt(span_a, sum_a, span_b, sum_b):
 
 
 @njit(cache=True)
-def _score(finish):
-    return finish.max(), finish.sum()
+def score(finish, con):
+    """An individual's rank key: (makespan, sum of finish times); with ``con`` (J over live robots, their sum)."""
+    if con is None:
+        return finish.max(), finish.sum()
+    alive = con[7]
+    total = 0.0
+    for a in range(finish.shape[0]):
+        if alive[a]:
+            total += finish[a]
+    return _kernels.objective(finish, alive, con[8], con[9]), total
 
 
 @njit(cache=True)
@@ -773,8 +897,9 @@ def _is_duplicate(pop_span, pop_sum, span, total):
 
 @njit(cache=True)
 def make_child(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, max_mutations, max_removed,
-               child_routes, child_lens, child_finish, dirty, buf, removed, where):
-    """A child: binary-tournament parent, 1..``max_mutations`` mutations; ``dirty`` flags the routes
+               child_routes, child_lens, child_finish, dirty, buf, removed, where, con, units):
+    """A child: binary-tournament parent, 1..``max_mutations`` mutations (with ``con``: of
+    :func:`mutate_units`, ``where`` and ``units`` (max(p + 1, 64),) scratch); ``dirty`` flags the routes
     the mutations changed (only those need intra-route search)."""
     size = pop_routes.shape[0]
     m = child_lens.shape[0]
@@ -784,8 +909,13 @@ def make_child(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, max
     child_routes[:, :] = pop_routes[par]
     child_lens[:] = pop_lens[par]
     child_finish[:] = pop_finish[par]
-    mutate(rng, pb, child_routes, child_lens, child_finish, 1 + rng.integers(0, max_mutations), max_removed,
-           buf, removed, where)
+    if con is None:
+        mutate(rng, pb, child_routes, child_lens, child_finish, 1 + rng.integers(0, max_mutations), max_removed,
+               buf, removed, where)
+    else:
+        for _ in range(1 + rng.integers(0, max_mutations)):
+            mutate_units(rng, rng.integers(0, 4), pb, child_routes, child_lens, child_finish, con, max_removed,
+                         removed, where, units, buf)
     for a in range(m):
         dirty[a] = child_lens[a] != pop_lens[par, a]
         for k in range(child_lens[a]):
@@ -795,11 +925,11 @@ def make_child(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, max
 
 
 @njit(cache=True)
-def offer_child(pop_routes, pop_lens, pop_finish, pop_span, pop_sum, child_routes, child_lens, child_finish):
+def offer_child(pop_routes, pop_lens, pop_finish, pop_span, pop_sum, child_routes, child_lens, child_finish, con):
     """Steady-state replacement: the child replaces the worst individual when it is better and not a
-    duplicate (same makespan and finish-time sum). Returns True when it did."""
+    duplicate (same :func:`score`). Returns True when it did."""
     size = pop_routes.shape[0]
-    span, total = _score(child_finish)
+    span, total = score(child_finish, con)
     worst = 0
     for k in range(1, size):
         if _lt(pop_span[worst], pop_sum[worst], pop_span[k], pop_sum[k]):
@@ -842,3 +972,332 @@ def nearest_tasks(dist_tt, k):
             if filled < k:
                 filled += 1
     return out
+
+
+# ----------------------------------------------------------------------------- precedence units and J (``con``)
+# ``con`` = (group_of, group_start, group_members, pred_start, pred_list, succ_start, succ_list, alive, w_max, w_sum):
+# the arrays of :class:`planners.problem.PrecedenceArrays`, the live robots and the objective weights.
+
+
+def constraints(state):
+    """The ``con`` tuple of a constrained :class:`~planners.problem.PlanningState` (module docstring)."""
+    prec = state.precedence
+    w_max, w_sum = (float(w) for w in prec.weights)
+    return (prec.group_of, prec.group_start, prec.group_members, prec.pred_start, prec.pred_list, prec.succ_start,
+            prec.succ_list, state.arrays.alive, w_max, w_sum)
+
+
+@njit(cache=True)
+def _keys(con, rest, new_max, new_sum, old_max, old_sum):
+    """The acceptance keys of a move of two routes (finish max / sum before and after) when the others' largest
+    finish time is ``rest``: with a sum term in J, ``(w_max * max(rest, max) + w_sum * sum, 0)`` (J up to the
+    untouched robots' constant, no tie-break: every kept move lowers J, so the search ends); else the (max, sum)
+    pairs unchanged (min-max). Returns (new1, new2, old1, old2)."""
+    w_max, w_sum = con[8], con[9]
+    if w_sum > 0.0:
+        return w_max * max(rest, new_max) + w_sum * new_sum, 0.0, w_max * max(rest, old_max) + w_sum * old_sum, 0.0
+    return new_max, new_sum, old_max, old_sum
+
+
+@njit(cache=True)
+def _pruned(con, rest, old_a, old_b, low_a, low_b, best):
+    """True when no move whose two finish times are at least ``low_a``, ``low_b`` can be kept (the first key
+    cannot drop below the old one, or below ``best``): keys grow with both finish times."""
+    k_new, _, k_old, _ = _keys(con, rest, max(low_a, low_b), low_a + low_b, max(old_a, old_b), old_a + old_b)
+    return k_new > min(k_old, best)
+
+
+@njit(cache=True)
+def _top3(finish, alive):
+    """Indices of the three largest finish times of live robots (-1 where there are fewer)."""
+    a, b, c = -1, -1, -1
+    for r in range(finish.shape[0]):
+        if not alive[r]:
+            continue
+        f = finish[r]
+        if a < 0 or f > finish[a]:
+            a, b, c = r, a, b
+        elif b < 0 or f > finish[b]:
+            b, c = r, b
+        elif c < 0 or f > finish[c]:
+            c = r
+    return a, b, c
+
+
+@njit(cache=True)
+def _rest_max(finish, top, src, r):
+    """The largest finish time of the live robots other than ``src`` and ``r`` (0 when none)."""
+    for x in top:
+        if x >= 0 and x != src and x != r:
+            return finish[x]
+    return 0.0
+
+
+@njit(cache=True)
+def _reversal_keeps_order(route, i, j, con):
+    """False when reversing ``route[i..j]`` would put a task after its successor (both in the segment)."""
+    group_of, succ_start, succ_list = con[0], con[5], con[6]
+    for k in range(i, j + 1):
+        t = route[k]
+        if group_of[t] < 0:
+            continue
+        for q in range(succ_start[t], succ_start[t + 1]):
+            u = succ_list[q]
+            for x in range(k + 1, j + 1):
+                if route[x] == u:
+                    return False
+    return True
+
+
+@njit(cache=True)
+def _position(route, n, t):
+    for k in range(n):
+        if route[k] == t:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _segment_window(route, n, i, seg, con):
+    """Where the segment ``route[i:i + seg]`` may go in or-opt: slots ``lo..hi`` of the route without it (slot k:
+    before its k-th task), after the predecessors and before the successors of its tasks; ``rev_ok`` is False
+    when the segment holds a pair (reversing it would break the order)."""
+    group_of, pred_start, pred_list, succ_start, succ_list = con[0], con[3], con[4], con[5], con[6]
+    lo = 0
+    hi = n - seg
+    rev_ok = True
+    for x in range(i, i + seg):
+        t = route[x]
+        if group_of[t] < 0:
+            continue
+        for q in range(pred_start[t], pred_start[t + 1]):
+            k = _position(route, n, pred_list[q])
+            if i <= k < i + seg:
+                rev_ok = False
+            elif k >= 0:
+                lo = max(lo, (k if k < i else k - seg) + 1)
+        for q in range(succ_start[t], succ_start[t + 1]):
+            k = _position(route, n, succ_list[q])
+            if k >= 0 and not i <= k < i + seg:
+                hi = min(hi, k if k < i else k - seg)
+    return lo, hi, rev_ok
+
+
+@njit(cache=True)
+def unit_capable(pb, a, t, con):
+    """True when robot ``a`` can do the unit of task ``t`` (every task of its group)."""
+    capable = pb[7]
+    g = con[0][t]
+    if g < 0:
+        return capable[a, t]
+    for k in range(con[1][g], con[1][g + 1]):
+        if not capable[a, con[2][k]]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def remove_unit(route, n, t, con, out):
+    """``route[:n]`` without the unit of task ``t``, into ``out``; returns the new length."""
+    g = con[0][t]
+    k = 0
+    for i in range(n):
+        u = route[i]
+        if u == t or (g >= 0 and con[0][u] == g):
+            continue
+        out[k] = u
+        k += 1
+    return k
+
+
+@njit(cache=True)
+def insert_unit(pb, a, route, n, t, con, out):
+    """Copy ``route[:n]`` into ``out`` with the unit of task ``t`` inserted cheaply (a group by
+    :func:`planners._kernels.insert_group`); returns (length, finish time [s])."""
+    g = con[0][t]
+    if g >= 0:
+        return _kernels.insert_group(a, route, n, g, out, pb[0], pb[1], pb[2], pb[3], pb[4], pb[5], pb[6], con[0],
+                                     con[1], con[2], con[3], con[4], con[5], con[6])
+    pos, f = _ins(pb, a, route, n, t)
+    for i in range(pos):
+        out[i] = route[i]
+    out[pos] = t
+    for i in range(pos, n):
+        out[i + 1] = route[i]
+    return n + 1, f
+
+
+@njit(cache=True)
+def relocate_unit_from(pb, src, routes, lens, finish, con, buf_a, buf_b):
+    """Best move of a whole precedence group of robot ``src`` into another robot that can do all of it (every
+    robot tried; the group re-inserted by :func:`insert_unit`), judged by :func:`_keys`.
+    Returns ``(t, r, work)``: move the group of task ``t`` to robot ``r``; r = -1: none."""
+    m = lens.shape[0]
+    n = lens[src]
+    top = _top3(finish, con[7])
+    best_t, best_r = -1, -1
+    best_1, best_2 = np.inf, np.inf
+    work = 0
+    for i in range(n):
+        t = routes[src, i]
+        g = con[0][t]
+        if g < 0 or con[2][con[1][g]] != t:  # a group is tried once, from its first task
+            continue
+        na = remove_unit(routes[src], n, t, con, buf_a)
+        f_src = _rt(pb, src, buf_a, na)
+        work += n
+        for r in range(m):
+            if r == src or not unit_capable(pb, r, t, con):
+                continue
+            _, f_r = insert_unit(pb, r, routes[r], lens[r], t, con, buf_b)
+            work += (lens[r] + 1) * (con[1][g + 1] - con[1][g])
+            k1, k2, o1, o2 = _keys(con, _rest_max(finish, top, src, r), max(f_src, f_r), f_src + f_r,
+                                   max(finish[src], finish[r]), finish[src] + finish[r])
+            if _better(k1, k2, o1, o2) and _lt(k1, k2, best_1, best_2):
+                best_t, best_r, best_1, best_2 = t, r, k1, k2
+    return best_t, best_r, work
+
+
+@njit(cache=True)
+def _objective_with(finish, alive, w_max, w_sum, a, fa):
+    """J [s] with robot ``a``'s finish time replaced by ``fa``."""
+    top = 0.0
+    total = 0.0
+    for r in range(finish.shape[0]):
+        if alive[r]:
+            f = fa if r == a else finish[r]
+            top = max(top, f)
+            total += f
+    return w_max * top + w_sum * total
+
+
+@njit(cache=True)
+def recreate(pb, units, n_units, routes, lens, finish, con, buf):
+    """Insert the units of tasks ``units[:n_units]`` (in no route) in that order, each where J grows least
+    (ties: where its robot's finish time grows least)."""
+    m = lens.shape[0]
+    alive, w_max, w_sum = con[7], con[8], con[9]
+    for k in range(n_units):
+        t = units[k]
+        best_a = -1
+        best_j = np.inf
+        best_d = np.inf
+        for a in range(m):
+            if not alive[a] or not unit_capable(pb, a, t, con):
+                continue
+            _, f = insert_unit(pb, a, routes[a], lens[a], t, con, buf)
+            j = _objective_with(finish, alive, w_max, w_sum, a, f)
+            if j < best_j or (j == best_j and f - finish[a] < best_d):
+                best_j, best_a, best_d = j, a, f - finish[a]
+        n, _ = insert_unit(pb, best_a, routes[best_a], lens[best_a], t, con, buf)
+        routes[best_a, :n] = buf[:n]
+        lens[best_a] = n
+        finish[best_a] = _rt(pb, best_a, routes[best_a], n)
+
+
+@njit(cache=True)
+def _take_units(pb, tasks, n_tasks, routes, lens, finish, con, removed, units, buf):
+    """Remove the units of ``tasks[:n_tasks]`` from their routes; one task per unit goes to ``units``;
+    ``removed`` marks the removed tasks. Returns the number of units."""
+    m = lens.shape[0]
+    n_units = 0
+    for k in range(n_tasks):
+        t = tasks[k]
+        if removed[t]:
+            continue
+        for a in range(m):
+            n = lens[a]
+            if _position(routes[a], n, t) < 0:
+                continue
+            g = con[0][t]
+            for i in range(n):
+                u = routes[a, i]
+                if u == t or (g >= 0 and con[0][u] == g):
+                    removed[u] = True
+            nn = remove_unit(routes[a], n, t, con, buf)
+            routes[a, :nn] = buf[:nn]
+            lens[a] = nn
+            finish[a] = _rt(pb, a, routes[a], nn)
+            units[n_units] = t
+            n_units += 1
+            break
+    return n_units
+
+
+@njit(cache=True)
+def random_plan(rng, pb, routes, lens, finish, con, units, buf):
+    """A randomised start: every unit, in random order, where J grows least (:func:`recreate`)."""
+    m, p = routes.shape[0], pb[5].shape[0]
+    for a in range(m):
+        lens[a] = 0
+        finish[a] = _rt(pb, a, routes[a], 0)
+    seen = np.zeros(con[1].shape[0], dtype=np.bool_)
+    n_units = 0
+    for t in rng.permutation(p):
+        g = con[0][t]
+        if g >= 0:
+            if seen[g]:
+                continue
+            seen[g] = True
+        units[n_units] = t
+        n_units += 1
+    recreate(pb, units, n_units, routes, lens, finish, con, buf)
+
+
+@njit(cache=True)
+def mutate_units(rng, kind, pb, routes, lens, finish, con, max_removed, removed, tasks, units, buf):
+    """Mutation ``kind`` over units, in place (``finish`` kept exact): 0 ruin 1..max_removed random tasks' units,
+    1 a task and its nearest neighbours' units (``pb[8]``), 2 a whole route, each then recreated in random order
+    (:func:`recreate`); 3 move one random unit to a random robot that can do it (cheapest insertion)."""
+    m, p = routes.shape[0], pb[5].shape[0]
+    if p == 0:
+        return
+    near = pb[8]
+    removed[:] = False
+    n_tasks = 0
+    if kind == 0:
+        for _ in range(1 + rng.integers(0, max_removed)):
+            tasks[n_tasks] = rng.integers(0, p)
+            n_tasks += 1
+    elif kind == 1:
+        seed = rng.integers(0, p)
+        k = 1 + rng.integers(0, max_removed)
+        tasks[0] = seed
+        n_tasks = 1
+        for i in range(min(k - 1, near.shape[1])):
+            tasks[n_tasks] = near[seed, i]
+            n_tasks += 1
+    elif kind == 2:
+        a = rng.integers(0, m)
+        for _ in range(m):
+            if lens[a] > 0:
+                break
+            a = (a + 1) % m
+        for i in range(lens[a]):
+            tasks[n_tasks] = routes[a, i]
+            n_tasks += 1
+    else:
+        tasks[0] = rng.integers(0, p)
+        _take_units(pb, tasks, 1, routes, lens, finish, con, removed, units, buf)
+        t = units[0]
+        alive = con[7]
+        cand = 0
+        for a in range(m):
+            if alive[a] and unit_capable(pb, a, t, con):
+                cand += 1
+        pick = rng.integers(0, cand)
+        for a in range(m):
+            if alive[a] and unit_capable(pb, a, t, con):
+                if pick == 0:
+                    n, _ = insert_unit(pb, a, routes[a], lens[a], t, con, buf)
+                    routes[a, :n] = buf[:n]
+                    lens[a] = n
+                    finish[a] = _rt(pb, a, routes[a], n)
+                    break
+                pick -= 1
+        return
+    n_units = _take_units(pb, tasks, n_tasks, routes, lens, finish, con, removed, units, buf)
+    perm = rng.permutation(n_units)
+    for k in range(n_units):
+        tasks[k] = units[perm[k]]
+    recreate(pb, tasks, n_units, routes, lens, finish, con, buf)

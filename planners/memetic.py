@@ -45,10 +45,11 @@ The planner users should pick. Design:
 - ``seconds`` excludes one-time JIT compilation: the kernels are warmed up once per
   process on a tiny instance before the clock starts.
 - **Constrained states** (precedence pairs pending, or an objective with a sum term such as
-  the authors' ``J = f_m + 0.1 f_s``) run the same scheme with the kernels of
-  :mod:`planners._constrained_kernels`: units (precedence groups or single tasks) move
-  whole, orders stay precedence-feasible, ruin-and-recreate mutations, and every move is
-  judged by ``J``. Unconstrained states never enter them.
+  the authors' ``J = f_m + 0.1 f_s``) run this same search and local search with the
+  constraint hook ``con`` of :mod:`planners._memetic_kernels` (its module docstring): units
+  (precedence groups or single tasks) move whole, orders stay precedence-feasible, mutations
+  are ruin-and-recreate over units, moves and the population are judged by ``J``. The
+  unconstrained specialisation of the kernels does not contain these checks.
 """
 
 from __future__ import annotations
@@ -58,7 +59,6 @@ from functools import cache
 
 import numpy as np
 
-from planners import _constrained_kernels as ck
 from planners import _memetic_kernels as mk
 from planners.greedy import greedy_flat
 from planners.problem import Plan, PlanningState, ProblemArrays, make_plan, tiny_state
@@ -116,16 +116,16 @@ def _proven_optimal(arr: ProblemArrays) -> float:
 @cache
 def _warm_up(constrained: bool = False) -> None:
     """Compile (or load from the numba cache) every kernel once per process on a tiny instance."""
-    search = ck.search if constrained else _search
-    search(tiny_state(constrained), np.random.default_rng(0), population=2, generations=1, time_limit_s=None,
-           warm_start=None)
+    _search(tiny_state(constrained), np.random.default_rng(0), population=2, generations=1, time_limit_s=None,
+            warm_start=None)
 
 
 class _LocalSearch:
     """Scratch arrays and the clock of one run's local searches."""
 
-    def __init__(self, pb: tuple, m: int, p: int, deadline: float | None):
+    def __init__(self, pb: tuple, m: int, p: int, deadline: float | None, con: tuple | None):
         self.pb = pb
+        self.con = con
         self.deadline = deadline
         self.budget = _UNLIMITED_WORK if deadline is None else LS_CHUNK_WORK
         self.loc = np.zeros((2, p), dtype=np.int64)
@@ -137,11 +137,19 @@ class _LocalSearch:
     def run(self, routes: np.ndarray, lens: np.ndarray, finish: np.ndarray, dirty: np.ndarray) -> bool:
         """Local search until converged (True) or out of time (False; the solution is still valid)."""
         while True:
-            _, converged, _ = mk.local_search(self.pb, routes, lens, finish, dirty, self.loc, *self.bufs, self.budget)
+            _, converged, _ = mk.local_search(self.pb, routes, lens, finish, dirty, self.loc, *self.bufs, self.budget,
+                                              self.con)
             if converged:
                 return True
             if self.out_of_time():
                 return False
+
+
+def _score(finish: np.ndarray, con: tuple | None) -> tuple[float, float]:
+    """An individual's rank: (makespan, sum of finish times); constrained: (J, sum) (:func:`mk.score`)."""
+    if con is None:
+        return finish.max(), finish.sum()
+    return mk.score(finish, con)
 
 
 def _search(state: PlanningState, rng: np.random.Generator, *, population: int, generations: int,
@@ -152,32 +160,37 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
     arr = state.arrays
     m, p = arr.capable.shape
     pb = _problem_tuple(arr, candidate_lists(arr.dist_tt))
-    ls = _LocalSearch(pb, m, p, deadline)
+    con = mk.constraints(state) if state.constrained else None  # None: the min-max specialisation
+    ls = _LocalSearch(pb, m, p, deadline, con)
+    units = np.zeros(max(p + 1, 64), dtype=np.int64)  # unit scratch of the constrained kernels
     pop_routes = np.zeros((population, m, p), dtype=np.int64)
     pop_lens = np.zeros((population, m), dtype=np.int64)
     pop_finish = np.zeros((population, m))
     pop_span = np.zeros(population)
     pop_sum = np.zeros(population)
-    pop_routes[0], pop_lens[0] = _to_matrix(*greedy_flat(arr), p)
+    greedy = greedy_flat(arr) if con is None else greedy_flat(arr, state.precedence)
+    pop_routes[0], pop_lens[0] = _to_matrix(*greedy, p)
     first_random = 1
     if warm_start is not None and population > 1:
         pop_routes[1], pop_lens[1] = _to_matrix(*state.to_flat(warm_start), p)
         first_random = 2
     elif warm_start is not None:  # a single individual: keep the better of greedy and the warm start
         flat, lengths = state.to_flat(warm_start)
-        if state.makespan(warm_start) < state.makespan(state.from_flat(*greedy_flat(arr))):
+        if state.objective(warm_start) < state.objective(state.from_flat(*greedy)):
             pop_routes[0], pop_lens[0] = _to_matrix(flat, lengths, p)
     dirty = np.ones(m, dtype=np.bool_)
     built = 0
     for k in range(population):  # build and improve one individual at a time, so the clock can stop it
-        if k >= first_random:
+        if k >= first_random and con is None:
             mk.random_insertion(rng, pb, pop_routes[k], pop_lens[k], pop_finish[k])
+        elif k >= first_random:
+            mk.random_plan(rng, pb, pop_routes[k], pop_lens[k], pop_finish[k], con, units, ls.bufs[0])
         else:
             for a in range(m):
                 pop_finish[k, a] = mk._rt(pb, a, pop_routes[k, a], pop_lens[k, a])
         dirty[:] = True
         ls.run(pop_routes[k], pop_lens[k], pop_finish[k], dirty)
-        pop_span[k], pop_sum[k] = pop_finish[k].max(), pop_finish[k].sum()
+        pop_span[k], pop_sum[k] = _score(pop_finish[k], con)
         built = k + 1
         if ls.out_of_time():
             break
@@ -191,10 +204,10 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
     child_lens = np.zeros(m, dtype=np.int64)
     child_finish = np.zeros(m)
     removed = np.zeros(p, dtype=np.bool_)
-    where = np.zeros(p, dtype=np.int64)
+    where = np.zeros(max(p + 1, 64), dtype=np.int64)
     max_removed = max(3, p // 8)
     done = 0
-    optimal_at = _proven_optimal(arr)
+    optimal_at = _proven_optimal(arr) if con is None else -np.inf  # J has no such bound here
     stopped = ls.out_of_time() or pop_span[:built].min() <= optimal_at  # proven optimal: nothing left to gain
     while p > 0 and done < generations and not stopped:
         for _ in range(population):
@@ -202,10 +215,10 @@ def _search(state: PlanningState, rng: np.random.Generator, *, population: int, 
                 stopped = True
                 break
             mk.make_child(rng, pb, pop_routes, pop_lens, pop_finish, pop_span, pop_sum, MAX_MUTATIONS, max_removed,
-                          child_routes, child_lens, child_finish, dirty, ls.bufs[0], removed, where)
+                          child_routes, child_lens, child_finish, dirty, ls.bufs[0], removed, where, con, units)
             ls.run(child_routes, child_lens, child_finish, dirty)
             mk.offer_child(pop_routes, pop_lens, pop_finish, pop_span, pop_sum, child_routes, child_lens,
-                           child_finish)
+                           child_finish, con)
             evaluations += 1
         else:
             done += 1
@@ -242,12 +255,11 @@ def plan_memetic(state: PlanningState, *, seed: int | np.random.Generator = 0, p
     if time_limit_s is not None and not float(time_limit_s) > 0:
         raise ValueError(f"time_limit_s: expected a positive number or None, got {time_limit_s!r}")
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-    search = ck.search if state.constrained else _search
     _warm_up(state.constrained)
     t0 = time.perf_counter()
-    flat, lengths, done, evaluations, history = search(state, rng, population=int(population),
-                                                       generations=int(generations), time_limit_s=time_limit_s,
-                                                       warm_start=warm_start)
+    flat, lengths, done, evaluations, history = _search(state, rng, population=int(population),
+                                                        generations=int(generations), time_limit_s=time_limit_s,
+                                                        warm_start=warm_start)
     seconds = time.perf_counter() - t0
     return make_plan(state, state.from_flat(flat, lengths), "memetic", seconds=seconds, generations=done,
                      population=int(population), evaluations=evaluations, history=history)

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from planners import PlannerConfig, plan
-from planners import _constrained_kernels as ck
+from planners import _memetic_kernels as mk
 from planners.problem import PlanningState
 from tests.reference import (
     exact_objective,
@@ -64,13 +64,11 @@ def test_memetic_and_greedy_plans_are_feasible(state, seed):
 
 
 def _kernel_inputs(state: PlanningState):
-    arr, prec = state.arrays, state.precedence
-    pb = (arr.dist_tt, arr.dist_from_start, arr.dist_to_end, arr.empty_cost, arr.speed, arr.duration, arr.ready,
-          arr.capable)
-    pc = (prec.group_of, prec.group_start, prec.group_members, prec.pred_start, prec.pred_list, prec.succ_start,
-          prec.succ_list)
+    from planners.memetic import _problem_tuple, candidate_lists
+
+    arr = state.arrays
     m, p = arr.capable.shape
-    return pb, pc, m, p
+    return _problem_tuple(arr, candidate_lists(arr.dist_tt, 3)), mk.constraints(state), m, p
 
 
 def _routes(state, routes, lens):
@@ -78,33 +76,36 @@ def _routes(state, routes, lens):
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(states, st.integers(0, 2**16), st.integers(0, 3))
-def test_each_mutation_and_the_local_search_keep_feasibility(state, seed, kind):
-    pb, pc, m, p = _kernel_inputs(state)
-    w_max, w_sum = state.scenario.objective_weights
-    alive = state.agent_alive
+@given(states, st.integers(0, 2**16), st.lists(st.integers(0, 3), min_size=1, max_size=4))
+def test_each_unit_mutation_and_the_local_search_keep_feasibility(state, seed, kinds):
+    """The memetic kernels with the constraint hook: a random start, every unit mutation and the local search
+    (2-opt / or-opt within precedence windows, single-task relocations and swaps, unit relocations) keep every
+    pending pair on one robot in order, keep finish times exact, and the local search never raises J."""
+    pb, con, m, p = _kernel_inputs(state)
+    rng = np.random.default_rng(seed)
     routes = np.zeros((m, p + 1), np.int64)
     lens = np.zeros(m, np.int64)
     finish = np.zeros(m)
-    units = np.zeros(p + 1, np.int64)
-    buf, buf2 = np.zeros(p + 1, np.int64), np.zeros(p + 1, np.int64)
-    where = np.full(max(p, 1), -1, np.int64)
-    np.random.seed(seed)  # numba's generator, seeded through numba
-    ck.init_population(seed, routes[None], lens[None], finish[None], np.zeros(1), 0, pb, pc, alive, w_max, w_sum,
-                       units, buf, buf2, where)
-    plan_routes = _routes(state, routes, lens)
-    assert_plan_ok(state, plan_routes, state.objective(plan_routes))
-    near = np.ascontiguousarray(np.argsort(pb[0], axis=1)[:, 1:4]) if p > 1 else np.zeros((p, 0), np.int64)
-    ck.mutate(kind, routes, lens, finish, pb, pc, alive, w_max, w_sum, near, max(3, p // 4),
-              np.zeros(max(p, 1), bool), np.zeros(max(p + 1, 64), np.int64), units, buf)
-    plan_routes = _routes(state, routes, lens)
-    assert_plan_ok(state, plan_routes, state.objective(plan_routes))
-    assert np.allclose(finish[alive], np.asarray(naive_finish_times(state, plan_routes))[alive])
-    before = state.objective(plan_routes)
-    j = ck.local_search(routes, lens, finish, pb, pc, alive, w_max, w_sum, buf, buf2, where)
-    plan_routes = _routes(state, routes, lens)
-    assert_plan_ok(state, plan_routes, j)
-    assert j <= before + 1e-9 * (1 + before)
+    units, tasks = np.zeros(max(p + 1, 64), np.int64), np.zeros(max(p + 1, 64), np.int64)
+    bufs = [np.zeros(p + 1, np.int64) for _ in range(4)]
+    mk.random_plan(rng, pb, routes, lens, finish, con, units, bufs[0])
+
+    def check() -> tuple:
+        plan_routes = _routes(state, routes, lens)
+        assert_plan_ok(state, plan_routes, state.objective(plan_routes))
+        alive = state.agent_alive
+        assert np.allclose(finish[alive], np.asarray(naive_finish_times(state, plan_routes))[alive])
+        return plan_routes
+
+    check()
+    for kind in kinds:
+        mk.mutate_units(rng, kind, pb, routes, lens, finish, con, max(3, p // 4), np.zeros(max(p, 1), bool), tasks,
+                        units, bufs[0])
+        check()
+    before = state.objective(check())
+    mk.local_search(pb, routes, lens, finish, np.ones(m, bool), np.zeros((2, p), np.int64), *bufs, 2**62, con)
+    after = state.objective(check())
+    assert after <= before + 1e-9 * (1 + before)
 
 
 def test_constrained_memetic_is_deterministic_and_never_worse_than_a_warm_start():

@@ -145,7 +145,7 @@ def test_each_mutation_and_local_search_keeps_feasibility(n, m, seed, kind, rout
         _check_solution(state, routes, lens, finish)
         before = finish.max()
     scratch = [np.zeros(p + 1, np.int64) for _ in range(4)]
-    mk.local_search(pb, routes, lens, finish, np.ones(m, bool), np.zeros((2, p), np.int64), *scratch, 2**62)
+    mk.local_search(pb, routes, lens, finish, np.ones(m, bool), np.zeros((2, p), np.int64), *scratch, 2**62, None)
     _check_solution(state, routes, lens, finish)
     assert finish.max() <= before + 1e-9
 
@@ -264,7 +264,7 @@ def test_local_search_leaves_no_improving_relocate_from_the_longest_route(n, m, 
     p = state.n_pending
     scratch = [np.zeros(p + 1, np.int64) for _ in range(4)]
     _, converged, _ = mk.local_search(pb, routes, lens, finish, np.ones(m, bool), np.zeros((2, p), np.int64),
-                                      *scratch, 2**62)
+                                      *scratch, 2**62, None)
     assert converged
     ids = state.task_ids
     plan_routes = [ids[routes[a, :lens[a]]] for a in range(m)]
