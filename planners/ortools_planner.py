@@ -42,7 +42,10 @@ Model (one OR-Tools vehicle per robot, ``pywrapcp`` routing library):
   0.6 s of CPU at n = 1000 and 0.7 s at n = 2000 (m = n / 15).
   Guided local search runs until the limit, so results depend on machine speed and are not
   bit-reproducible across runs; ``seed``, ``population`` and ``generations`` are ignored.
-  If OR-Tools finds no solution the warm start, else the greedy plan, is returned.
+  When the first-solution heuristic finds nothing (it does not know the precedence pairs'
+  same-vehicle and order constraints, and fails on some full-ECTSP instances), guided local
+  search starts from the greedy plan for the time left. If OR-Tools still finds no solution the
+  warm start, else the greedy plan, is returned.
 """
 
 from __future__ import annotations
@@ -166,6 +169,16 @@ def plan_ortools(state: PlanningState, *, seed=0, population=None, generations=N
         params.time_limit.FromMilliseconds(max(1, int(1000 * remaining_s)))
         solution = routing.SolveFromAssignmentWithParameters(initial, params) if initial else \
             routing.SolveWithParameters(params)
+    remaining_s = float(time_limit_s) - (time.perf_counter() - t0)
+    if solution is None and start is None and remaining_s >= _MIN_SOLVE_S:
+        # the first-solution heuristic found nothing (it ignores the precedence pairs' same-vehicle and order
+        # constraints, and fails on some full-ECTSP instances): search from the greedy plan for the time left
+        local = state.local_index()
+        initial = routing.ReadAssignmentFromRoutes(
+            [[manager.NodeToIndex(local[int(t)]) for t in r] for r in greedy.routes], True)
+        if initial:
+            params.time_limit.FromMilliseconds(max(1, int(1000 * remaining_s)))
+            solution = routing.SolveFromAssignmentWithParameters(initial, params)
     if solution is None:
         routes = fallback
     else:
