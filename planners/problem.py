@@ -317,7 +317,8 @@ class Plan:
         planner: planner name.
         seconds: planner wall time [s], excluding one-time JIT compilation.
         generations, population, evaluations: search effort (0 for constructive planners).
-        history: best makespan [s] after each generation (empty for constructive planners).
+        history: best objective [s] after each generation (the makespan for min-max; J when the objective has a
+            sum term; empty for constructive planners).
         work: the elementary steps this call did, a deterministic count in ``work_unit``
             (planner-specific: ``ga`` route-gene evaluations + selection draws, ``greedy``
             insertion positions evaluated, ``ortools`` search branches); it grows with the
