@@ -1,6 +1,6 @@
 """Re-allocation strategies behind one interface: ``policy.act(observations) -> bids``.
 
-``make_policy("glocal" | "planner-only" | "minmax-auction" | "learned" | "path.zip")``
+``make_policy("glocal" | "planner-only" | "minmax-auction" | "adaptive" | "learned" | "learned-adaptive" | "path.zip")``
 builds one by name; ``run_episode(env, policy, seed)`` plays a whole mission.
 ``LearnedPolicy`` (stable-baselines3, the ``rl`` extra) is imported on first use.
 """

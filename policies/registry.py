@@ -2,7 +2,8 @@
 
 Built in: ``glocal`` (:class:`~policies.willingness.WillingnessPolicy`), ``planner-only``,
 ``minmax-auction``, ``adaptive`` (:class:`~policies.adaptive.AdaptivePolicy`), ``learned`` (the checkpoint shipped in the repo, loaded lazily from
-``policies.learned``), and any path ending in ``.zip`` (an SB3 checkpoint,
+``policies.learned``), ``learned-adaptive`` (the learned decider shipped in the repo: PPO choosing per round
+between the min-max auction's repair and calling the planner, :func:`policies.learned.load_adaptive`), and any path ending in ``.zip`` (an SB3 checkpoint,
 ``policies.learned.LearnedPolicy.load(path)``). One's own policies join by name in three ways:
 
 - :func:`register_policy` in Python;
@@ -41,6 +42,10 @@ def _learned_default(**kwargs: Any) -> Policy:
     return importlib.import_module("policies.learned").load_default(**kwargs)
 
 
+def _learned_adaptive(**kwargs: Any) -> Policy:
+    return importlib.import_module("policies.learned").load_adaptive(**kwargs)
+
+
 def _learned_checkpoint(path: str, **kwargs: Any) -> Policy:
     return importlib.import_module("policies.learned").LearnedPolicy.load(path, **kwargs)
 
@@ -51,6 +56,7 @@ _FACTORIES: dict[str, PolicyFactory] = {
     "minmax-auction": MinMaxAuctionPolicy,
     "adaptive": AdaptivePolicy,
     "learned": _learned_default,
+    "learned-adaptive": _learned_adaptive,
 }
 CHECKPOINT_SUFFIX = ".zip"
 ENTRY_POINT_GROUP = "glocal.policies"

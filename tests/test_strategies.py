@@ -78,3 +78,23 @@ def test_command_writes_its_files(tmp_path, capsys):
         assert (out / name).is_file(), name
     text = capsys.readouterr().out
     assert "minmax-auction@background" in text and "median / best baseline" in text
+
+
+def test_versus_pairs_every_strategy_with_the_named_one(tmp_path, capsys):
+    rows = _rows({"planner-only": 0.0, "glocal": 0.05, "minmax-auction": 0.02, "adaptive": 0.0,
+                  "learned-adaptive": -0.03, "twin": 0.0})
+    table = strategies.versus(rows, "adaptive")
+    mine = [c for c in table if c["approach"] == "learned-adaptive"]
+    assert len(mine) == 2 and all(c["better"] and not c["worse"] and c["ratio"] < 1 for c in mine)
+    assert all(c["failures"] >= 1 for c in table)
+    glocal = [c for c in table if c["approach"] == "glocal"]
+    assert all(c["worse"] and not c["better"] for c in glocal)
+    twin = [c for c in table if c["approach"] == "twin"]
+    assert all(not c["better"] and not c["worse"] for c in twin)  # shifted by 1e-3 s x rep at most: equal
+    with pytest.raises(ValueError, match="no 'nobody' missions"):
+        strategies.versus(rows, "nobody")
+    out = tmp_path / "out"
+    assert strategies.main(["--arm", f"blocking={_write(tmp_path / 'b', rows)}", "--out", str(out),
+                            "--versus", "adaptive"]) == 0
+    assert (out / "versus_adaptive.csv").is_file()
+    assert "against adaptive" in capsys.readouterr().out

@@ -49,7 +49,12 @@ class TrainConfig:
         bid_mode: how network actions become bids (:func:`policies.learned.to_bids`):
             "positive" (default) never declines, so the policy learns the allocation alone and
             does not depend on the planner's quality; "decline" lets it learn when to call the
-            planner (which pays off only with a planner as good as the training one).
+            planner (which pays off only with a planner as good as the training one); "decide"
+            trains a *decider* (:class:`TeamDecision`): one team-level action per round,
+            min-max auction repair (> 0) or a planner call (<= 0), on blocking missions.
+        planner_latency_range: ``(low, high)`` [s, > 0]: each episode's re-plan latency
+            (``planner_latency_s``, fixed latency model) is drawn log-uniformly in it, or is 0
+            with probability ``planner_latency_zero``; ``None`` (default): the env's latency.
         shaping: weight w of the potential-based load shaping (:class:`MissionMixture`; 0: none).
         env_kwargs: further ``glocal_env.parallel_env`` keys (e.g. planner latency), as JSON-able pairs.
         total_steps: robot-steps (SB3 timesteps; one per robot and decision) to train for.
@@ -75,6 +80,8 @@ class TrainConfig:
     planners: tuple[str, ...] = ("greedy", "ga:100x1000")
     initial_planner: str | None = None
     bid_mode: str = "positive"
+    planner_latency_range: tuple[float, float] | None = None
+    planner_latency_zero: float = 0.0
     shaping: float = 0.0
     env_kwargs: tuple[tuple[str, Any], ...] = ()
     total_steps: int = 1_000_000
@@ -132,8 +139,30 @@ class TrainConfig:
                 planner_config(self.initial_planner)
             except (TypeError, ValueError) as exc:
                 raise type(exc)(str(exc).replace("planners:", "initial_planner:", 1)) from None
-        if self.bid_mode not in ("decline", "positive"):
-            raise ValueError(f"bid_mode: expected 'decline' or 'positive', got {self.bid_mode!r}")
+        if self.bid_mode not in ("decline", "positive", "decide"):
+            raise ValueError(f"bid_mode: expected 'decline', 'positive' or 'decide', got {self.bid_mode!r}")
+        env_kwargs = dict(self.env_kwargs)
+        if self.bid_mode == "decide" and env_kwargs.get("replan", "blocking") != "blocking":
+            raise ValueError("bid_mode: a decider ('decide') is trained on blocking missions (in background "
+                             "re-planning it bids as the min-max auction without asking its network)")
+        if self.planner_latency_range is not None:
+            try:
+                low, high = (float(v) for v in self.planner_latency_range)
+            except (TypeError, ValueError):
+                raise ValueError(f"planner_latency_range: expected (low, high), got "
+                                 f"{self.planner_latency_range!r}") from None
+            if not (0 < low <= high < float("inf")):
+                raise ValueError(f"planner_latency_range: expected 0 < low <= high (finite seconds), got "
+                                 f"{self.planner_latency_range!r}")
+            object.__setattr__(self, "planner_latency_range", (low, high))
+            clash = {"planner_latency", "planner_latency_s"} & set(env_kwargs)
+            if clash or env_kwargs.get("latency_model", "fixed") != "fixed":
+                raise ValueError("planner_latency_range: draws the fixed latency model's planner_latency_s; "
+                                 f"env_kwargs set {', '.join(sorted(clash)) or 'latency_model'} too")
+        if not (0.0 <= float(self.planner_latency_zero) <= 1.0):
+            raise ValueError(f"planner_latency_zero: expected a probability in [0, 1], got {self.planner_latency_zero!r}")
+        if self.planner_latency_zero and self.planner_latency_range is None:
+            raise ValueError("planner_latency_zero: needs planner_latency_range")
         if not (float(self.ent_coef) >= 0):
             raise ValueError(f"ent_coef: expected a number >= 0, got {self.ent_coef!r}")
 
@@ -173,6 +202,10 @@ class MissionMixture(ParallelEnv):
     ``Phi = -w * mean_i (remaining planned work_i / M0)^2`` over live robots (0 at the end): a
     convex load penalty that rewards keeping spare capacity, paid at the round that uses it.
     Its sum is ``-Phi(s_0)``, fixed by the seed, so (with gamma = 1) it changes no optimum.
+
+    With ``config.planner_latency_range`` each episode's re-plan latency is drawn too (after
+    the cell, from the same seed: 0 with probability ``planner_latency_zero``, else
+    log-uniform in the range), so one policy meets cheap and expensive re-planning.
     """
 
     metadata = {"name": "glocal_mixture_v0", "render_modes": []}
@@ -182,6 +215,8 @@ class MissionMixture(ParallelEnv):
 
         self.bid_mode = config.bid_mode if bid_mode is None else bid_mode
         self.shaping = float(config.shaping)
+        self.latency_range = config.planner_latency_range
+        self.latency_zero = float(config.planner_latency_zero)
         self._potential = 0.0
         self.cells = [(n, f, p) for n in config.tasks for f in config.failures for p in config.planners]
         initial = None if config.initial_planner is None else planner_config(config.initial_planner)
@@ -210,8 +245,14 @@ class MissionMixture(ParallelEnv):
         return self.env.unwrapped
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        self.cell = int(np.random.default_rng(seed).integers(len(self.cells)))
+        rng = np.random.default_rng(seed)
+        self.cell = int(rng.integers(len(self.cells)))
         self.env = self._envs[self.cell]
+        if self.latency_range is not None:  # drawn after the cell, so the cells are those of a run without it
+            zero, u = rng.random(2)
+            low, high = self.latency_range
+            latency = 0.0 if zero < self.latency_zero else float(np.exp(np.log(low) + u * np.log(high / low)))
+            self.env.config = self.env.config.with_(planner_latency_s=latency)
         out = self.env.reset(seed=seed, options=options)
         self._potential = self._load_potential()
         return out
@@ -236,7 +277,9 @@ class MissionMixture(ParallelEnv):
         if not self.env.agents:
             r = self.env.unwrapped.mission.result()
             n, f, p = self.cells[self.cell]
-            self.last_episode = {"n_tasks": n, "failures": f, "planner": p, "makespan_s": float(r.makespan_s),
+            self.last_episode = {"n_tasks": n, "failures": f, "planner": p,
+                                 "planner_latency_s": float(self.env.config.planner_latency_s),
+                                 "makespan_s": float(r.makespan_s),
                                  "initial_makespan_s": float(r.initial_makespan_s),
                                  "planner_calls": int(r.planner_calls), "local_repairs": int(r.local_repairs)}
         return obs, rewards, term, trunc, infos
@@ -246,11 +289,88 @@ class MissionMixture(ParallelEnv):
             env.close()
 
 
+class TeamDecision(ParallelEnv):
+    """The decider's env (bid mode ``"decide"``): one agent, ``"team"``, over a :class:`MissionMixture`.
+
+    Each step is one negotiation round. Observation: :func:`policies.learned.team_observation`
+    of the live robots' observations (:data:`policies.learned.TEAM_FEATURES`, float32). Action:
+    ``Box(-1, 1, (1,))``, turned into the robots' bids by :func:`policies.learned.decided_bids`
+    (> 0: the min-max auction's bids, a local repair of this task; <= 0: every robot declines,
+    so the planner is called), exactly what :class:`~policies.learned.LearnedPolicy` does with a
+    decide checkpoint. Reward: the mission's team reward (an episode returns ``-makespan / M0``).
+    The team terminates when the mission ends. :attr:`robot_observations` holds the live
+    robots' observations of the pending round (a teacher policy acts on them).
+    """
+
+    metadata = {"name": "glocal_team_decision_v0", "render_modes": []}
+    AGENT = "team"
+
+    def __init__(self, config: TrainConfig):
+        from gymnasium import spaces
+
+        from glocal_env import observation as obs_mod
+        from policies.learned import TEAM_FEATURES
+
+        self.mixture = MissionMixture(config, bid_mode="decline")  # the bids are made here
+        self.possible_agents = [self.AGENT]
+        self.agents: list[str] = []
+        self.render_mode = None
+        self._space = spaces.Box(*obs_mod.bounds(TEAM_FEATURES, config.agents), dtype=np.float32)
+        self._action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.robot_observations: dict[str, np.ndarray] = {}
+
+    @property
+    def last_episode(self) -> dict[str, Any]:
+        return self.mixture.last_episode
+
+    @property
+    def unwrapped(self):
+        return self.mixture.unwrapped
+
+    def observation_space(self, agent: str):
+        return self._space
+
+    def action_space(self, agent: str):
+        return self._action_space
+
+    def _team_obs(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        from policies.learned import team_observation
+
+        self.robot_observations = {a: observations[a] for a in self.mixture.agents}
+        if not self.robot_observations:  # the mission is over
+            return {self.AGENT: np.zeros(self._space.shape, np.float32)}
+        return {self.AGENT: team_observation(np.array(list(self.robot_observations.values()), np.float32))}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        observations, _ = self.mixture.reset(seed=seed, options=options)
+        self.agents = [self.AGENT]
+        return self._team_obs(observations), {self.AGENT: {}}
+
+    def step(self, actions):
+        from policies.learned import decided_bids
+
+        agents = list(self.robot_observations)
+        action = float(np.asarray(actions[self.AGENT], dtype=np.float64).reshape(-1)[0])
+        bids = decided_bids(np.array([self.robot_observations[a] for a in agents], np.float64), action)
+        obs, rewards, _, _, _ = self.mixture.step({a: bids[i : i + 1].astype(np.float32) for i, a in enumerate(agents)})
+        reward = float(next(iter(rewards.values()))) if rewards else 0.0
+        done = not self.mixture.agents
+        team_obs = self._team_obs(obs)
+        if done:
+            self.agents = []
+        return team_obs, {self.AGENT: reward}, {self.AGENT: done}, {self.AGENT: False}, {self.AGENT: {}}
+
+    def close(self) -> None:
+        self.mixture.close()
+
+
 def make_vec_env(config: TrainConfig, seed: int) -> ParallelVecEnv:
-    """``config.n_envs`` mission-mixture copies behind one VecEnv, seeded with ``seed``."""
+    """``config.n_envs`` mission-mixture copies (or :class:`TeamDecision` copies for bid mode
+    ``"decide"``) behind one VecEnv, seeded with ``seed``."""
     from train.vec_env import ParallelVecEnv  # stable-baselines3 (the rl extra)
 
-    return ParallelVecEnv([functools.partial(MissionMixture, config)] * config.n_envs, seed=seed)
+    env = TeamDecision if config.bid_mode == "decide" else MissionMixture
+    return ParallelVecEnv([functools.partial(env, config)] * config.n_envs, seed=seed)
 
 
 def validation_seeds(config: TrainConfig) -> list[int]:
@@ -275,17 +395,23 @@ def collect_teacher(config: TrainConfig, teacher: Any, steps: int, seed: int) ->
     """Let ``teacher`` (a policy) play ``steps`` VecEnv steps' worth of robot-steps of training
     missions; per robot-step: ``obs``, ``action`` (the network action giving the teacher's bid),
     ``capable`` (its bid counts: has the capability; padding slots never do) and ``ret``
-    (discounted team return-to-go; NaN for the unfinished tail of each slot)."""
+    (discounted team return-to-go; NaN for the unfinished tail of each slot). Bid mode
+    ``"decide"``: one team step per round, the action +1 if the teacher bids at all (repair),
+    -1 if every robot declines (planner), ``capable`` always True."""
     from policies.base import feature_index
     from policies.learned import from_bids
 
     venv = make_vec_env(config, seed=seed)
-    cap = feature_index("has_capability")
+    decide = config.bid_mode == "decide"
     obs = venv.reset()
     rows_obs, rows_act, rows_rew, rows_done = [], [], [], []
     for _ in range(max(1, -(-steps // venv.num_envs))):
         actions = np.zeros((venv.num_envs, 1), np.float32)
         for c, env in enumerate(venv.envs):
+            if decide:  # the team's action: repair (+1) if the teacher bids at all, else call the planner (-1)
+                bids = teacher.act(env.robot_observations)
+                actions[c] = 1.0 if any(float(b[0]) > 0 for b in bids.values()) else -1.0
+                continue
             live = {a: obs[c * venv.n_agents + k] for k, a in enumerate(venv.agent_names) if a in env.agents}
             for a, bid in teacher.act(live).items():
                 actions[c * venv.n_agents + venv.agent_names.index(a)] = from_bids(bid, config.bid_mode)
@@ -302,7 +428,8 @@ def collect_teacher(config: TrainConfig, teacher: Any, steps: int, seed: int) ->
         acc = np.where(done[t], rew[t], rew[t] + config.gamma * acc)
         ret[t] = acc
     o = np.concatenate(rows_obs)
-    return {"obs": o, "action": np.concatenate(rows_act), "capable": o[:, cap] > 0.5, "ret": ret.ravel()}
+    capable = np.ones(len(o), bool) if decide else o[:, feature_index("has_capability")] > 0.5
+    return {"obs": o, "action": np.concatenate(rows_act), "capable": capable, "ret": ret.ravel()}
 
 
 def pretrain(model: Any, config: TrainConfig, out: Path) -> dict[str, float]:
@@ -357,12 +484,16 @@ def pretrain(model: Any, config: TrainConfig, out: Path) -> dict[str, float]:
     return {"samples": float(len(obs)), **{k: float(v) for k, v in log[-1].items() if k != "epoch"}}
 
 
-EPISODE_COLUMNS = ("timesteps", "wall_s", "n_tasks", "failures", "planner", "makespan_s", "initial_makespan_s",
+EPISODE_COLUMNS = ("timesteps", "wall_s", "n_tasks", "failures", "planner", "planner_latency_s", "makespan_s",
+                   "initial_makespan_s",
                    "planner_calls", "local_repairs")
-EVAL_COLUMNS = ("phase", "timesteps", "wall_s", "ratio_vs_glocal", "ratio_vs_minmax", "planner_call_share")
-"""``eval.csv``: mean over validation missions of makespan / the baseline's on the same mission,
-and planner calls per injected failure of the current policy; ``phase`` is ``untrained`` (the
-random initial network), ``cloned`` (after behaviour cloning) or ``ppo``."""
+EVAL_COLUMNS = ("phase", "timesteps", "wall_s", "ratio_vs_glocal", "ratio_vs_minmax", "ratio_vs_adaptive",
+                "ratio_vs_planner_only", "planner_call_share")
+"""``eval.csv``: mean over validation missions of makespan / the baseline's on the same mission
+(:data:`BASELINES`), and planner calls per injected failure of the current policy; ``phase`` is
+``untrained`` (the random initial network), ``cloned`` (after behaviour cloning) or ``ppo``."""
+BASELINES = {"glocal": "ratio_vs_glocal", "minmax-auction": "ratio_vs_minmax", "adaptive": "ratio_vs_adaptive",
+             "planner-only": "ratio_vs_planner_only"}
 
 
 def _ratios(results: Sequence[Any], baseline: Sequence[Any]) -> float:
@@ -385,7 +516,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
 
     from glocal_env.observation import FEATURES
     from policies import make_policy
-    from policies.learned import LearnedPolicy
+    from policies.learned import TEAM_FEATURES, LearnedPolicy
 
     out = Path(out_dir)
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
@@ -393,7 +524,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
     venv = make_vec_env(config, seed=config.seed)
     seeds = validation_seeds(config)
-    baselines = {name: validate(config, make_policy(name), seeds) for name in ("glocal", "minmax-auction")}
+    baselines = {name: validate(config, make_policy(name), seeds) for name in BASELINES}
     untrained = None
     if resume is not None:
         model = LearnedPolicy.load(resume, cache=False).model
@@ -408,10 +539,11 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
                                    "log_std_init": config.log_std_init},
                     use_sde=config.sde, sde_sample_freq=-1, seed=config.seed, device="cpu", verbose=0)
         model.glocal_bid_mode = config.bid_mode
+        model.glocal_features = TEAM_FEATURES if config.bid_mode == "decide" else tuple(FEATURES)
         untrained = validate(config, LearnedPolicy(model), seeds)  # the curve's starting point
         if config.pretrain_steps > 0:
             pretrain(model, config, out)
-    model.glocal_features = tuple(FEATURES)
+    model.glocal_features = TEAM_FEATURES if config.bid_mode == "decide" else tuple(FEATURES)
     model.glocal_bid_mode = config.bid_mode
     model.glocal_train_config = config.to_dict()
     formats = ["csv"]
@@ -462,8 +594,8 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
             calls = sum(r.planner_calls for r in results)
             injected = sum(r.failures_injected for r in results)
             self._evals[1].writerow({"phase": phase, "timesteps": self.model.num_timesteps, "wall_s": self._wall(),
-                                     "ratio_vs_glocal": _ratios(results, baselines["glocal"]),
-                                     "ratio_vs_minmax": _ratios(results, baselines["minmax-auction"]),
+                                     **{column: _ratios(results, baselines[name])
+                                        for name, column in BASELINES.items()},
                                      "planner_call_share": calls / max(injected, 1)})
             self._evals[0].flush()
 
@@ -502,8 +634,9 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
 
 
 def plot_training_curve(run_dir: str | Path, path: str | Path) -> Path:
-    """PNG of ``eval.csv``: validation makespan relative to willingness (and the min-max auction's
-    level) against training steps, with the planner-call share on a second axis."""
+    """PNG of ``eval.csv``: validation makespan relative to willingness (and the min-max auction's,
+    the adaptive rule's and planner-only's levels, when logged) against training steps, with the
+    planner-call share on a second axis."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -512,7 +645,8 @@ def plot_training_curve(run_dir: str | Path, path: str | Path) -> Path:
     with (Path(run_dir) / "eval.csv").open() as f:
         rows = list(csv.DictReader(f))
     start = [r for r in rows if r.get("phase") == "untrained"]
-    rows = [{k: float(v) for k, v in r.items() if k != "phase"} for r in rows if r.get("phase") != "untrained"]
+    rows = [{k: float(v) for k, v in r.items() if k != "phase" and v not in ("", None)}
+            for r in rows if r.get("phase") != "untrained"]
     if not rows:
         raise ValueError(f"run_dir: {run_dir}/eval.csv has no rows")
     steps = np.array([r["timesteps"] for r in rows])
@@ -522,9 +656,14 @@ def plot_training_curve(run_dir: str | Path, path: str | Path) -> Path:
     if start:
         ax.plot([0], [float(start[0]["ratio_vs_glocal"])], "x", color="tab:blue", ms=7,
                 label="untrained network")
-    ax.plot(steps, vs_glocal, marker="o", ms=3, label="learned (cloned, then PPO)")
+    ax.plot(steps, vs_glocal, marker="o", ms=3, label="learned")
     ax.axhline(1.0, color="grey", ls="--", lw=1, label="willingness (glocal)")
     ax.plot(steps, minmax_level, color="tab:green", ls=":", lw=1.5, label="min-max auction")
+    for column, label, color in (("ratio_vs_adaptive", "adaptive rule", "tab:purple"),
+                                 ("ratio_vs_planner_only", "planner-only", "tab:orange")):
+        if all(column in r for r in rows):
+            ax.plot(steps, [r["ratio_vs_glocal"] / r[column] for r in rows], color=color, ls=":", lw=1.5,
+                    label=label)
     ax.set_xlabel("PPO training robot-steps")
     ax.set_ylabel("makespan / willingness's (validation mean)")
     ax2 = ax.twinx()

@@ -58,12 +58,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--gamma", type=float, default=d.gamma, help=f"discount (default {d.gamma})")
     p.add_argument("--gae-lambda", type=float, default=d.gae_lambda, help=f"GAE lambda (default {d.gae_lambda})")
     p.add_argument("--ent-coef", type=float, default=d.ent_coef, help=f"entropy bonus (default {d.ent_coef})")
-    p.add_argument("--bid-mode", choices=("positive", "decline"), default=d.bid_mode,
-                   help="positive: only rank robots (never call the planner); decline: may call it")
+    p.add_argument("--bid-mode", choices=("positive", "decline", "decide"), default=d.bid_mode,
+                   help="positive: only rank robots (never call the planner); decline: may call it; decide: a "
+                        "team-level decider choosing per round min-max repair or the planner (learned-adaptive)")
+    p.add_argument("--planner-latency-range", nargs=2, type=float, default=None, metavar=("LOW", "HIGH"),
+                   help="draw each episode's re-plan latency [ticks] log-uniformly in [LOW, HIGH] (fixed model)")
+    p.add_argument("--planner-latency-zero", type=float, default=d.planner_latency_zero, metavar="P",
+                   help="with --planner-latency-range: probability of a zero latency instead (default 0)")
+    p.add_argument("--value-arch", type=lambda t: _ints(t) if t.strip() else (), default=d.value_arch,
+                   help=f"critic hidden layers (default {','.join(map(str, d.value_arch))})")
     p.add_argument("--log-std-init", type=float, default=d.log_std_init,
                    help=f"initial log std of the bid noise (default {d.log_std_init})")
     p.add_argument("--pretrain-steps", type=int, default=d.pretrain_steps,
                    help=f"robot-steps of teacher play cloned before PPO, 0 for none (default {d.pretrain_steps})")
+    p.add_argument("--pretrain-epochs", type=int, default=d.pretrain_epochs,
+                   help=f"Adam passes over the cloned teacher play (default {d.pretrain_epochs})")
     p.add_argument("--teacher", default=d.teacher, help=f"policy cloned before PPO (default {d.teacher})")
     p.add_argument("--eval-every", type=int, default=d.eval_every,
                    help=f"robot-steps between validation runs (default {d.eval_every})")
@@ -107,8 +116,12 @@ def run_train(args: argparse.Namespace) -> int:
                          gamma=args.gamma, gae_lambda=args.gae_lambda, net_arch=tuple(args.net_arch), shaping=args.shaping, sde=args.sde,
                          ent_coef=args.ent_coef, seed=args.seed, checkpoint_every=args.checkpoint_every,
                          threads=args.threads, bid_mode=args.bid_mode, log_std_init=args.log_std_init,
-                         pretrain_steps=args.pretrain_steps, teacher=args.teacher, eval_every=args.eval_every,
-                         eval_missions=args.eval_missions,
+                         pretrain_steps=args.pretrain_steps, pretrain_epochs=args.pretrain_epochs,
+                         teacher=args.teacher, eval_every=args.eval_every,
+                         eval_missions=args.eval_missions, value_arch=tuple(args.value_arch),
+                         planner_latency_range=None if args.planner_latency_range is None
+                         else tuple(args.planner_latency_range),
+                         planner_latency_zero=args.planner_latency_zero,
                          env_kwargs=((("disturbances", tuple(args.disturbance)),) if args.disturbance else ())
                          + ((("replan", args.replan),) if args.replan else ()))
     if args.resume is not None and not args.resume.is_file():

@@ -22,6 +22,9 @@ Command: ``python -m train.strategies --arm blocking=DIR --arm background=DIR --
 writes ``strategies.csv`` (every cell and strategy), ``targets.csv``, ``strategies.png``
 (median paired ratio to planner-only against cost, one panel per task count, pooled over
 failure counts) and prints the targets and, for the best strategy, a cell table.
+``--versus NAME`` (e.g. ``--versus adaptive``, the rule a learned decider should beat) also
+compares every other strategy with strategy NAME, paired per cell (:func:`versus`):
+``versus_NAME.csv`` and a line per strategy (cells significantly better / worse).
 """
 
 from __future__ import annotations
@@ -204,11 +207,30 @@ def cell_table(comparison: Iterable[Row], approach: str) -> str:
     return "\n".join(lines)
 
 
+def versus(rows: Iterable[Row], reference: str) -> list[Row]:
+    """Every other strategy against strategy ``reference``, per cell with failures >= 1, paired by repetition
+    (:func:`train.stats.compare`), with ``ratio`` (median / the reference's median) and ``better`` /
+    ``worse`` (two-sided signed-rank p < ALPHA and the median paired difference in that direction)."""
+    from train import stats
+
+    rows = [r for r in rows if r["failures"] >= 1]
+    if not any(r["approach"] == reference for r in rows):
+        raise ValueError(f"--versus: no {reference!r} missions in the arms")
+    out = []
+    for c in stats.compare(rows, reference):
+        out.append({**c, "ratio": c["median"] / c["reference_median"],
+                    "better": bool(c["signed_rank_p"] < ALPHA and c["diff_median"] > 0),
+                    "worse": bool(c["signed_rank_p"] < ALPHA and c["diff_median"] < 0)})
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m train.strategies", description=__doc__.splitlines()[0])
     p.add_argument("--arm", action="append", required=True, metavar="NAME=DIR",
                    help="an experiment output directory; the first holds the baselines (repeat)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--versus", action="append", default=[], metavar="NAME",
+                   help="also compare every strategy with strategy NAME (e.g. adaptive), paired per cell (repeat)")
     args = p.parse_args(argv)
     arms = []
     for item in args.arm:
@@ -234,6 +256,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                      f" {t['worst_vs_best_baseline']:>6.3f} {t['median_vs_best_baseline']:>6.3f}")
     if scores:
         lines += ["", cell_table(comparison, scores[0]["approach"])]
+    for reference in args.versus:
+        table = versus(rows, reference)
+        write_csv(args.out / f"versus_{reference}.csv", table)
+        lines += ["", f"against {reference} (paired signed-rank p < {ALPHA}; median ratio over cells, worst cell):"]
+        for approach in sorted({c["approach"] for c in table}):
+            cs = [c for c in table if c["approach"] == approach]
+            ratios = [c["ratio"] for c in cs]
+            lines.append(f"  {approach:<29} cells {len(cs):>3}  better {sum(c['better'] for c in cs):>3}  "
+                         f"worse {sum(c['worse'] for c in cs):>3}  median {np.median(ratios):.3f}  "
+                         f"worst {max(ratios):.3f}")
     text = "\n".join(lines)
     (args.out / "report.txt").write_text(text + "\n")
     print(text)
