@@ -664,7 +664,7 @@ def plot_training_curve(run_dir: str | Path, path: str | Path) -> Path:
         if all(column in r for r in rows):
             ax.plot(steps, [r["ratio_vs_glocal"] / r[column] for r in rows], color=color, ls=":", lw=1.5,
                     label=label)
-    ax.set_xlabel("PPO training robot-steps")
+    ax.set_xlabel("PPO training steps (robot-steps; rounds for a decider)")
     ax.set_ylabel("makespan / willingness's (validation mean)")
     ax2 = ax.twinx()
     ax2.plot(steps, [r["planner_call_share"] for r in rows], color="tab:red", alpha=0.4, lw=1)
