@@ -81,9 +81,11 @@ def test_simulate_and_experiment_accept_every_model(tmp_path, capsys):
             "--approach", "planner-only", "--json"]
     got = {}
     for extra in ([], ["--latency-model", "work", "--ticks-per-work", "0.5"],
-                  ["--latency-model", "measured", "--ticks-per-second", "1e6"]):
+                  ["--latency-model", "measured", "--ticks-per-second", "1e9"]):
         assert main([*base, *extra]) == 0
         got[tuple(extra[:2])] = json.loads(capsys.readouterr().out)["makespan_s"]
+    # 1e9 ticks per second puts the measured latency (a greedy call: >= 5 us, so >= 5000 ticks) far above the
+    # work model's (about 100 ticks here), so the three makespans cannot coincide on a loaded machine
     assert len(set(got.values())) == 3
     for model, values in (("work", ["0", "0.5"]), ("measured", ["50"])):
         out = tmp_path / model
