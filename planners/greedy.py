@@ -196,17 +196,7 @@ def regret_insertion_groups(dist_tt, dist_from_start, dist_to_end, empty_cost, s
         for u in range(n_units):
             if assigned[u]:
                 continue
-            f1 = np.inf
-            f2 = np.inf
-            a1 = -1
-            for a in range(m):
-                c = cost[a, u]
-                if c < f1:
-                    f2 = f1
-                    f1 = c
-                    a1 = a
-                elif c < f2:
-                    f2 = c
+            f1, f2, a1 = _top_two(cost, u)
             regret = f2 - f1 if f2 < np.inf else np.inf
             if best_u < 0 or regret > best_regret or (regret == best_regret and f1 > best_first):
                 best_u, best_regret, best_first, best_a = u, regret, f1, a1
