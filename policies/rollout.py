@@ -6,7 +6,16 @@ background mode the task is pooled) - by finishing the mission on copies
 (:meth:`~glocal_env.mission.Mission.clone`) with that winner and then the *base* policy
 (the min-max auction by default) for every later round, over ``K`` futures drawn from the
 mission's known disturbance model, and bids for the winner with the lowest mean makespan
-(ties: the base policy's own choice, then robot order, "nobody" last).
+among those whose gain over the base policy's own choice is *significant* (ties: the base
+policy's own choice, then robot order, "nobody" last).
+
+Significance. Every candidate is scored on the same futures, so each has ``K`` paired
+differences to the base policy's choice. A candidate qualifies when its mean gain exceeds
+``min_gain_z`` standard errors of those differences (``min_gain_z = 0``: any mean gain, the
+plain argmin). The rule spends the K futures on the winner's curse of taking the minimum of
+noisy means: a switch away from the base policy that the futures do not support is not made.
+With fewer than two futures there is no spread and any mean gain qualifies, so with ``K = 1``
+and exact scores the improvement property below holds for every ``min_gain_z``.
 
 Futures. Future ``j`` of decision ``d`` draws every randomness still to come - the timing and
 victim of each disturbance not yet injected, its lost broadcasts and replies, the
@@ -67,6 +76,8 @@ class RolloutPolicy(Policy):
         time_budget_s: CPU seconds per decision (> 0), or None for no limit.
         consider_planner: also score "nobody" (every robot declines). Needed for the improvement
             property when the base policy can decline everyone (e.g. ``glocal``).
+        min_gain_z: standard errors of the paired differences a candidate's mean gain over the base
+            policy's choice must exceed (finite, >= 0; module docstring). Default 1.
         seed: the policy's seed (non-negative int); futures also depend on the episode seed given
             to :meth:`reset`.
     """
@@ -75,7 +86,7 @@ class RolloutPolicy(Policy):
     clairvoyant = False
 
     def __init__(self, K: int = 8, base: str = "minmax-auction", time_budget_s: float | None = None, *,
-                 consider_planner: bool = True, seed: int = 0) -> None:
+                 consider_planner: bool = True, min_gain_z: float = 1.0, seed: int = 0) -> None:
         if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or K < 1:
             raise ValueError(f"K: expected an int >= 1 (futures per candidate), got {K!r}")
         self.K = int(K)
@@ -88,11 +99,17 @@ class RolloutPolicy(Policy):
                                  "finite number of seconds > 0, or None for no limit")
         self.time_budget_s = None if time_budget_s is None else float(time_budget_s)
         self.consider_planner = bool(consider_planner)
+        if isinstance(min_gain_z, bool) or not isinstance(min_gain_z, (int, float, np.integer, np.floating)):
+            raise TypeError(f"min_gain_z: expected a number of standard errors, got {type(min_gain_z).__name__}")
+        if not (math.isfinite(min_gain_z) and min_gain_z >= 0):
+            raise ValueError(f"min_gain_z: expected a finite number >= 0 (standard errors), got {min_gain_z!r}")
+        self.min_gain_z = float(min_gain_z)
         self.seed = _check_seed(seed, "seed")
         self._mission: Mission | None = None
         self._episode_seed = 0
         self._decision = 0
         self.last_scores: dict[int, float] = {}  # candidate -> mean makespan [s] of the last decision
+        self.last_samples: dict[int, np.ndarray] = {}  # candidate -> (sweeps,) its makespan [s] in each future
         self.last_sweeps = 0  # futures completed for every candidate in the last decision
 
     # -- episode -----------------------------------------------------------------------------
@@ -130,11 +147,11 @@ class RolloutPolicy(Policy):
         first = _winner(mission, base_bids(self.base, mission))
         eligible = np.flatnonzero(r.replies_seen & r.capable).tolist()
         cands = [first] + [c for c in eligible + ([NOBODY] if self.consider_planner else []) if c != first]
-        self.last_scores, self.last_sweeps = {}, 0
+        self.last_scores, self.last_samples, self.last_sweeps = {}, {}, 0
         if len(cands) == 1:
             return first
-        totals = np.zeros(len(cands))
         futures = 1 if self.clairvoyant else self.K
+        sweeps: list[list[float]] = []
         partial: list[float] = []
         for j in range(futures):
             row = []
@@ -145,14 +162,25 @@ class RolloutPolicy(Policy):
             if len(row) < len(cands):
                 partial = row
                 break
-            totals += row
-            self.last_sweeps += 1
-        if self.last_sweeps:
-            means = totals / self.last_sweeps
-        else:  # the budget ran out within the first sweep: the candidates scored so far
+            sweeps.append(row)
+        self.last_sweeps = len(sweeps)
+        if not sweeps:  # the budget ran out within the first sweep: the best of the candidates scored so far
             means = np.array(partial + [math.inf] * (len(cands) - len(partial)))
+            self.last_scores = {c: float(v) for c, v in zip(cands, means)}
+            return cands[int(np.argmin(means))]  # ties: the first (the base policy's choice)
+        S = np.array(sweeps)  # (sweeps, candidates), the base policy's choice first
+        means = S.mean(axis=0)
         self.last_scores = {c: float(v) for c, v in zip(cands, means)}
-        return cands[int(np.argmin(means))]  # ties: the first (the base policy's choice)
+        self.last_samples = {c: S[:, i].copy() for i, c in enumerate(cands)}
+        gain = means[0] - means  # mean paired gain over the base policy's choice [s]
+        if len(S) > 1:
+            se = (S[:, [0]] - S).std(axis=0, ddof=1) / math.sqrt(len(S))
+        else:
+            se = np.zeros(len(cands))
+        ok = (gain > 0) & (gain > self.min_gain_z * se)
+        if not ok.any():
+            return first
+        return cands[int(np.argmin(np.where(ok, means, math.inf)))]  # ties: robot order, "nobody" last
 
     def _copy(self, mission: Mission, key: tuple[int, ...]) -> Mission:
         return mission.clone(future=np.random.default_rng(np.random.SeedSequence(key)))

@@ -88,7 +88,8 @@ def test_the_clairvoyant_bound_is_refused_unless_asked_for(tmp_path):
     ({"base": "no-such-policy"}, "base: policy: unknown policy"), ({"base": "planner-only"}, "base:"),
     ({"base": "rollout"}, "base:"), ({"time_budget_s": 0}, "time_budget_s:"),
     ({"time_budget_s": -1.0}, "time_budget_s:"), ({"time_budget_s": math.nan}, "time_budget_s:"),
-    ({"seed": -1}, "seed:"),
+    ({"seed": -1}, "seed:"), ({"min_gain_z": -0.5}, "min_gain_z:"), ({"min_gain_z": math.nan}, "min_gain_z:"),
+    ({"min_gain_z": math.inf}, "min_gain_z:"),
 ])
 def test_bad_input_names_the_field(kwargs, field):
     with pytest.raises(ValueError) as info:
@@ -101,3 +102,42 @@ def test_acting_without_a_mission_says_how_to_bind_one():
     obs, _ = env.reset(seed=0)
     with pytest.raises(RuntimeError, match="bind"):
         RolloutPolicy(K=1).act(obs)
+
+
+def _rounds_with_a_choice(seed: int, n: int = 4) -> list:
+    """Up to ``n`` copies of a min-max mission (risk model, three failures) at rounds where the initiator reads two
+    or more capable replies."""
+    out = []
+
+    def grab(env) -> None:
+        m = env.unwrapped.mission
+        if m.pending is not None and len(out) < n and np.count_nonzero(m.pending.replies_seen & m.pending.capable) > 1:
+            out.append(m.clone())
+
+    run_episode(glocal_env.parallel_env(**SMALL, n_failures=3, risk="lognormal"), make_policy("minmax-auction"),
+                seed=seed, on_step=grab)
+    return out
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 100_000), z=st.sampled_from([0.0, 0.5, 1.0, 3.0, 1e12]))
+def test_the_significance_rule_switches_only_to_a_candidate_whose_paired_gain_clears_it(seed, z):
+    """Reconstruct the rule from the per-future makespans: the base's choice unless some candidate's mean paired
+    gain exceeds z standard errors, then the lowest mean among those that do; z = 0 is the plain argmin."""
+    for i, state in enumerate(_rounds_with_a_choice(seed)):
+        policy = RolloutPolicy(K=4, min_gain_z=z)
+        policy.reset(seed=i)
+        pick = policy.choose(state.clone())
+        samples = policy.last_samples
+        assert policy.last_sweeps == 4 and all(len(x) == 4 for x in samples.values())
+        base = next(iter(samples))
+        ok = {}
+        for c, x in samples.items():
+            d = samples[base] - x
+            gain, se = d.mean(), d.std(ddof=1) / math.sqrt(len(d))
+            if gain > 0 and gain > z * se:
+                ok[c] = x.mean()
+        assert pick == (min(ok, key=ok.get) if ok else base)
+        assert policy.last_scores == {c: float(x.mean()) for c, x in samples.items()}
+        if z == 0.0:
+            assert pick == list(policy.last_scores)[int(np.argmin(list(policy.last_scores.values())))]
