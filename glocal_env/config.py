@@ -67,6 +67,8 @@ _GENERATED_CAPABILITIES_PER_AGENT: int = inspect.signature(generate_scenario).pa
 _DEFAULT_CAPABILITIES: int = 3
 REPLY_MODELS = ("delayed", "all")
 REPLAN_MODES = ("blocking", "background")
+#: the window timings of the ``n_failures`` shorthand (:attr:`MissionConfig.failure_timing`)
+FAILURE_TIMINGS = ("eq5", "initial")
 #: GA steps (route-gene evaluations + selection draws, ``Plan.work``) per CPU second on this
 #: project's 2-core benchmark machine (``python benchmarks/bench_work.py``)
 GA_STEPS_PER_CPU_S: float = 2.5e7
@@ -153,6 +155,10 @@ class MissionConfig:
         comm_loss_prob: probability a world-state broadcast is lost.
         tick_s: length of a tick [s].
         failure_window: eq. 5's fractions (0.2, 0.8) of the plan's duration m_D.
+        failure_timing: when the ``n_failures`` full failures strike: ``"eq5"`` (the paper's, default:
+            re-drawn from each repair's plan, so a longer plan postpones them) or ``"initial"`` (eq. 5's
+            window on the initial plan, fixed from the start: no approach moves them;
+            :mod:`glocal_env.disturbances`).
         settle_ticks: after a fully local repair t_rp = t_f + settle_ticks (paper: 3).
         reward_scale_s: makespan scale of the env's reward [s]; ``None`` = the mission's
             initial plan makespan (episode return = -makespan / initial makespan).
@@ -191,6 +197,7 @@ class MissionConfig:
     comm_loss_prob: float = 0.0
     tick_s: float = 1.0
     failure_window: tuple[float, float] = (0.2, 0.8)
+    failure_timing: str = "eq5"
     settle_ticks: int = 3
     reward_scale_s: float | None = None
     replan: str = "blocking"
@@ -217,6 +224,9 @@ class MissionConfig:
         if defaulted:
             put("n_failures", 0 if self.disturbances else 1)
         _check_int("n_failures", self.n_failures, 0)
+        if self.failure_timing not in FAILURE_TIMINGS:
+            raise ValueError(f"failure_timing: expected one of {', '.join(FAILURE_TIMINGS)}, got {self.failure_timing!r} "
+                             "(rate and hazard timings need a rate: give a full spec in disturbances)")
         pp = self.precedence_pairs
         if isinstance(pp, bool) or not isinstance(pp, (int, float, np.integer, np.floating)) or not pp >= 0 or \
                 (isinstance(pp, (float, np.floating)) and pp >= 1.0):
@@ -340,7 +350,7 @@ class MissionConfig:
     def _shorthand(self) -> Any:
         from glocal_env.disturbances import DisturbanceSpec
 
-        return DisturbanceSpec("full", self.n_failures) if self.n_failures else None
+        return DisturbanceSpec("full", self.n_failures, timing=self.failure_timing) if self.n_failures else None
 
     @property
     def disturbance_specs(self) -> tuple:

@@ -52,7 +52,15 @@ Timing (``timing``):
     t = randint(lo * m_D, hi * m_D) + t_rp in whole ticks (eq. 5), ``window=(lo, hi)``
     (default: the config's ``failure_window``), t_rp the last repair or plan arrival and
     m_D the plan's remaining duration then. Every pending eq. 5 disturbance is
-    re-scheduled from each new t_rp with its own pre-drawn uniform.
+    re-scheduled from each new t_rp with its own pre-drawn uniform, so a repair that
+    lengthens the plan also postpones the next disturbance.
+``"initial"``
+    Eq. 5's window on the *initial* plan, fixed from the start: the k-th occurrence
+    strikes at t = randint(lo * T_0, hi * T_0) in whole ticks, T_0 the initial plan's
+    makespan, from the same pre-drawn uniform as eq. 5's. No repair, re-plan or
+    approach moves it: one due while another disturbance is under repair strikes when
+    that repair ends (as ``"rate"``'s). The counterfactual to eq. 5 for comparing
+    approaches whose plans differ in length.
 ``"rate"``
     A Poisson process of ``rate_per_s`` [1/s] from the start of the mission: the k-th
     disturbance of the spec comes an exponential time after the (k-1)-th's scheduled
@@ -135,7 +143,7 @@ class MissionSettings(Protocol):
     def risk_model(self) -> RiskModel | None: ...
 
 
-TIMINGS = ("eq5", "rate", "hazard")
+TIMINGS = ("eq5", "initial", "rate", "hazard")
 VICTIMS = ("uniform", "hazard")
 _GENERATOR = inspect.signature(generate_scenario).parameters
 #: side of the generator's square [m] and its task duration range [s] (generate_scenario's defaults)
@@ -151,8 +159,9 @@ class DisturbanceSpec:
         kind: a registered model name (:data:`DISTURBANCE_MODELS`: ``full``, ``partial``,
             ``temporary``, ``new_tasks``).
         count: how many times it strikes (>= 0).
-        timing: ``"eq5"``, ``"rate"`` or ``"hazard"`` (module docstring).
-        window: eq. 5 fractions (lo, hi) of m_D; ``None`` = the config's ``failure_window``.
+        timing: ``"eq5"``, ``"initial"``, ``"rate"`` or ``"hazard"`` (module docstring).
+        window: eq. 5 fractions (lo, hi) of m_D (``"initial"``: of T_0); ``None`` = the config's
+            ``failure_window``.
         rate_per_s: events per second of the ``"rate"`` timing, or per mean robot of the
             ``"hazard"`` timing [1/s].
         params: model parameters (``temporary``: ``min_duration_s``, ``max_duration_s``;
@@ -201,7 +210,7 @@ class DisturbanceSpec:
                 raise ValueError(f"victim: {self.kind!r} hits no robot; drop victim={self.victim!r}")
             if self.timing == "hazard":
                 raise ValueError(f"timing: 'hazard' is the robots' hazard and {self.kind!r} hits no robot; "
-                                 "use 'eq5' or 'rate'")
+                                 "use 'eq5', 'initial' or 'rate'")
         if not isinstance(self.params, Mapping):
             raise TypeError(f"params: expected a mapping, got {type(self.params).__name__}")
         object.__setattr__(self, "params", dict(sorted(self.params.items())))
@@ -655,7 +664,7 @@ def check_spec(spec: DisturbanceSpec, config: MissionSettings) -> None:
     """Raise ValueError naming the spec's field (``count``, ``rate_per_s``, ``params.<key>``) when ``spec`` cannot
     work with ``config``: its timing in ticks, :meth:`DisturbanceModel.check_config` and, with a fixed scenario,
     :meth:`DisturbanceModel.check`."""
-    if spec.timing != "eq5" and not math.isfinite(spec.count * _MAX_EXPONENTIAL / spec.rate_per_s / config.tick_s):
+    if spec.timing in ("rate", "hazard") and not math.isfinite(spec.count * _MAX_EXPONENTIAL / spec.rate_per_s / config.tick_s):
         raise ValueError(f"rate_per_s: {spec.count} gaps of up to {_MAX_EXPONENTIAL:g} / rate_per_s={spec.rate_per_s!r} "
                          f"are not a finite number of ticks of tick_s={config.tick_s!r} s")
     model = spec.model
@@ -679,7 +688,7 @@ def next_time_s(spec: DisturbanceSpec, config: MissionSettings, t_rp_s: float, d
     unused otherwise).
     """
     tick = config.tick_s
-    if spec.timing != "eq5":
+    if spec.timing in ("rate", "hazard"):
         if spec.timing == "hazard" and team_rate is None:
             raise ValueError("team_rate: the 'hazard' timing needs the team's rate (Schedule.schedule_hazard keeps it)")
         rate = spec.rate_per_s * (1.0 if team_rate is None else team_rate)
@@ -759,12 +768,15 @@ class Schedule:
         self.postponed: set[int] = set()  # specs whose next occurrence found no victim yet (:meth:`postpone`)
         self._previous_s = [0.0] * len(self.specs)
         self._exact_s: list[float] = [0.0] * len(self.specs)  # "hazard" timing: the due time before rounding
+        self.initial_s: float | None = None  # T_0, the initial plan's makespan (set by the first reschedule)
         self._team_rate = self.risk.team_rate(self._alive) if self.risk is not None else 1.0
         self.injected: dict[str, int] = {spec.kind: 0 for spec in self.specs}
         self.not_injected: dict[str, int] = {spec.kind: 0 for spec in self.specs}
 
     def reschedule(self, t_rp_s: float, duration_s: float) -> None:
         """Times of every spec's next occurrence after a repair or plan arrival at ``t_rp_s`` (m_D = ``duration_s``)."""
+        if self.initial_s is None:  # the first call: the initial plan (T_0 of the "initial" timing)
+            self.initial_s = float(duration_s)
         for s, spec in enumerate(self.specs):
             k = self.done[s]
             if k >= spec.count:
@@ -772,9 +784,17 @@ class Schedule:
             elif spec.timing == "hazard":
                 if self.due_s[s] is None:
                     self.schedule_hazard(s)
+            elif spec.timing == "initial":
+                if self.due_s[s] is None:
+                    self.due_s[s] = self.initial_time_s(s)
             elif spec.timing == "eq5" or self.due_s[s] is None:
                 self.due_s[s] = next_time_s(spec, self.config, t_rp_s, duration_s, self._previous_s[s],
                                             float(self.uniforms[s][k, 0]))
+
+    def initial_time_s(self, s: int) -> float:
+        """The ``"initial"`` timing's time of spec ``s``'s next occurrence: eq. 5's window on T_0 from 0."""
+        return next_time_s(self.specs[s], self.config, 0.0, self.initial_s, self._previous_s[s],
+                           float(self.uniforms[s][self.done[s], 0]))
 
     def schedule_hazard(self, s: int, origin_s: float | None = None) -> None:
         """Schedule the next occurrence of ``"hazard"``-timed spec ``s`` an exponential time (its pre-drawn uniform)

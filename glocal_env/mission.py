@@ -311,6 +311,8 @@ class Mission:
                 continue
             if spec.timing == "hazard":  # memoryless: a fresh sample from now
                 sched.schedule_hazard(s, origin_s=self.state.time_s)
+            elif spec.timing == "initial":  # fixed from the start: the new uniform on T_0
+                sched.due_s[s] = sched.initial_time_s(s)
             else:  # its time came from the old uniform
                 sched.due_s[s] = next_time_s(spec, self.config, *self._rescheduled, sched._previous_s[s],
                                              float(u[k, 0]))

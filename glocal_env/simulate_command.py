@@ -38,6 +38,9 @@ def add_parser(subparsers: Any) -> None:
                    help="further disturbances, KIND[:COUNT][:KEY=VALUE,...]: partial:2 temporary:1:max_duration_s=3000 "
                         "new_tasks:3:timing=rate,rate_per_s=1e-4 (glocal_env.disturbances; --failures stays the "
                         "count of full failures)")
+    p.add_argument("--failure-timing", choices=("eq5", "initial"), default=None,
+                   help="when the --failures strike: eq5 (default: re-drawn from each repair's plan) or initial "
+                        "(eq. 5's window on the initial plan, fixed from the start)")
     p.add_argument("--risk", default=None, metavar="SPEC",
                    help="per-robot failure hazards, e.g. lognormal or lognormal:sigma=0.25 (docs: Observable risk)")
     p.add_argument("--sync-fraction", type=float, default=None, metavar="F",
@@ -100,6 +103,7 @@ def _env_config(args: argparse.Namespace) -> dict[str, Any]:
         sync = {"sync_fraction": args.sync_fraction, "max_robots_per_task": args.max_robots_per_task}
         config.update({k: v for k, v in sync.items() if v is not None})
     optional = {"planner": args.planner, "initial_planner": args.initial_planner, "risk": args.risk,
+                "failure_timing": args.failure_timing,
                 "planner_latency_s": args.planner_latency, "latency_model": args.latency_model,
                 "ticks_per_work": args.ticks_per_work, "ticks_per_second": args.ticks_per_second,
                 "insertion": args.insertion, "reply_model": args.reply_model, "replan": args.replan}

@@ -69,7 +69,7 @@ def check_invariants(mission: Mission) -> None:
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(1, 20), m=st.integers(2, 6), k=st.integers(1, 3),
        counts=st.tuples(*[st.integers(0, 2)] * 4), policy=st.sampled_from(sorted(POLICIES)),
-       delay=st.integers(0, 30), timing=st.sampled_from(["eq5", "rate"]),
+       delay=st.integers(0, 30), timing=st.sampled_from(["eq5", "initial", "rate"]),
        insertion=st.sampled_from(["cheapest", "append"]), route_end=st.sampled_from(["open", "start"]))
 def test_mixed_disturbance_invariants(seed, n, m, k, counts, policy, delay, timing, insertion, route_end):
     full = min(counts[0], m - 1)
@@ -352,6 +352,7 @@ def test_env_api_and_rendering_with_every_kind():
 @pytest.mark.parametrize("disturbances", [
     ("partial:2",), ("temporary:2:min_duration_s=50,max_duration_s=800",), ("new_tasks:2",),
     ("partial:1", "temporary:2:min_duration_s=20,max_duration_s=500", "new_tasks:2:timing=rate,rate_per_s=0.002"),
+    ("full:2:timing=initial", "temporary:1:min_duration_s=50,max_duration_s=800"),
 ])
 def test_event_driven_equals_tick_reference(policy, disturbances):
     from tests.tick_reference import run_reference
@@ -411,3 +412,38 @@ def test_command_lines_reach_the_missions(capsys, tmp_path):
     mixture = MissionMixture(TrainConfig(tasks=(20,), failures=(1,), agents=5, planners=("greedy",),
                                          env_kwargs=(("disturbances", ("new_tasks:2",)),)))
     assert mixture.env.config.max_tasks == 22 and mixture.env.config.count("full") == 1
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_initial_timing_fixes_the_failures_from_the_initial_plan_whatever_the_approach(seed):
+    """failure_timing="initial": occurrence k is due at eq. 5's window on T_0 from its pre-drawn uniform (the same
+    uniform as eq. 5's) and strikes then, or when the repair under way ends; no approach moves it."""
+    import math
+
+    sc = generate_scenario(30, 6, 3, seed=seed, min_holders=4)
+    times = {}
+    for policy in ("nearest", "decline"):
+        cfg = MissionConfig(scenario=sc, planner="greedy", n_failures=3, failure_timing="initial",
+                            planner_latency_s=3000.0)
+        assert cfg.disturbance_specs[0].timing == "initial"
+        m = run(cfg, seed, POLICIES[policy])
+        sched = m._schedule
+        t0, (lo, hi) = sched.initial_s, cfg.failure_window
+        assert t0 == pytest.approx(m.result().initial_makespan_s)
+        lo_t, hi_t = math.ceil(lo * t0 - 1e-9), max(math.ceil(lo * t0 - 1e-9), math.floor(hi * t0 + 1e-9))
+        due = [lo_t + min(int(u * (hi_t - lo_t + 1)), hi_t - lo_t) for u in sched.uniforms[0][:, 0]]
+        struck = [t for t, kind, _ in m.state.disturbances if kind == "full"]
+        assert struck and all(t >= d for t, d in zip(struck, due))
+        assert struck[0] == due[0]
+        times[policy] = due
+    assert times["nearest"] == times["decline"]
+    eq5 = MissionConfig(scenario=sc, planner="greedy", n_failures=3)
+    assert eq5.disturbance_specs[0].timing == "eq5"  # the paper's stays the default
+
+
+def test_failure_timing_names_the_field():
+    with pytest.raises(ValueError, match="^failure_timing: expected one of eq5, initial"):
+        MissionConfig(n_tasks=10, n_agents=3, failure_timing="rate")
+    assert DisturbanceSpec.parse("full:2:timing=initial").timing == "initial"
+    with pytest.raises(ValueError, match="rate_per_s: only used"):
+        DisturbanceSpec("full", 2, timing="initial", rate_per_s=1e-3)

@@ -208,12 +208,15 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
     tick = cfg.tick_s
     postponed: set[int] = set()  # specs whose next occurrence found no victim yet
     k = 0
+    again = False  # a local repair just ended: look for another disturbance due at the same instant first
     while True:
         if arrival is None and not st.executing().any():
             sched.drop()
             break
-        k += 1
-        move(st, static, k * tick - st.time_s)
+        if not again:
+            k += 1
+            move(st, static, k * tick - st.time_s)
+        again = False
         now = st.time_s
         if arrival is not None and math.isclose(now, arrival[0], abs_tol=1e-6):
             dynamics.set_routes(st, static, arrival[1].routes, now, arrival[1].finish_times_s)
@@ -297,6 +300,7 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
             counts["local_repairs"] += 1
             t_rp = now + cfg.settle_ticks * tick
             schedule()
+            again = True
         else:
             counts["planner_calls"] += 1
             dynamics.drop_all_tasks(st)
