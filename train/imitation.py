@@ -6,8 +6,9 @@ Data. Missions of the training distribution (:class:`ImitationConfig`: the risk 
 default parameters, the greedy planner, a fixed re-plan cost of 10000 s, blocking re-planning,
 ``n_tasks`` x ``failures`` cells, 10 robots) are played to the end; at every round with a choice
 (at least two candidates: the capable robots whose reply the initiator reads, and "nobody") the
-expert - :class:`~policies.rollout.RolloutPolicy` with ``K`` futures, min-max base - scores every
-candidate by its mean rollout makespan. A decision is stored as the candidates' inputs, the
+expert - :class:`~policies.rollout.RolloutPolicy` with ``K`` futures, min-max base and its
+significance rule (``min_gain_z``) - scores every candidate by its mean rollout makespan and picks
+one. A decision is stored as the candidates' inputs, the
 round's team vector and the expert's scores.
 
 Training mission seeds are the integers ``seed_base + i`` (default ``10**9 + i``), mission ``i``
@@ -20,12 +21,13 @@ policy, labels the states it visits with the expert's scores, adds them to the d
 retrains from scratch on all of it.
 
 Loss: cross-entropy of the softmax over the candidates' scores (the robots' shared scorer and
-the "nobody" scorer) against the expert's choice, softened by ``temperature``: the target is
-``softmax(-(score - best) / (temperature * best))`` (``temperature = 0``: the expert's pick
-only, which breaks ties for the base policy's choice). Training starts from the min-max auction
-(:func:`fit`) and keeps the weights with the lowest regret on held-out missions (the expert's
-score of the choice over its best score, minus 1), the start included: a model that does not
-generalise beyond the auction stays the auction.
+the "nobody" scorer) against the expert's choice, optionally softened by ``temperature``: the
+target is then ``softmax(-(score - best) / (temperature * best))`` over the expert's mean
+makespans (``temperature = 0``, the default: the expert's pick only). Training starts from the
+min-max auction (:func:`fit`) and keeps the weights with the lowest regret on held-out missions
+(the expert's score of the choice over its score of its own pick, minus 1, at least 0: a
+candidate the expert did not find significantly better counts as no gain), the start included:
+a model that does not generalise beyond the auction stays the auction.
 
 Determinism: missions and labels depend only on their seeds (any executor); training seeds torch
 (``torch.manual_seed``, deterministic algorithms, one thread) and runs on CPU by default or on
@@ -79,6 +81,7 @@ class ImitationConfig:
         risk: the risk model's spec (:func:`glocal_env.risk.as_risk`; default: its default parameters).
         planner_latency_s: the fixed re-plan cost [s] (= ticks at ``tick_s`` 1).
         K: the expert's futures per candidate.
+        min_gain_z: the expert's significance rule (:class:`~policies.rollout.RolloutPolicy`).
         bc_missions, dagger_missions, dagger_rounds: missions of behaviour cloning, per DAgger round, rounds.
         seed_base: the first training mission seed.
         hidden: the scorers' hidden layer widths.
@@ -94,6 +97,7 @@ class ImitationConfig:
     risk: str = "lognormal"
     planner_latency_s: float = 10000.0
     K: int = 8
+    min_gain_z: float = 1.0
     bc_missions: int = 300
     dagger_missions: int = 150
     dagger_rounds: int = 2
@@ -102,7 +106,7 @@ class ImitationConfig:
     epochs: int = 300
     lr: float = 3e-3
     weight_decay: float = 1e-4
-    temperature: float = 0.002
+    temperature: float = 0.0
     seed: int = 0
     holdout: bool = True
     robot_features: tuple[str, ...] = ROBOT_FEATURES
@@ -129,7 +133,7 @@ class ImitationConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
                 raise ValueError(f"{name}: expected an int >= {low}, got {v!r}")
-        for name in ("lr", "weight_decay", "temperature", "planner_latency_s"):
+        for name in ("lr", "weight_decay", "temperature", "planner_latency_s", "min_gain_z"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or \
                     (name == "lr" and v == 0):
@@ -196,7 +200,7 @@ def play_and_label(job: _Job) -> list[dict[str, np.ndarray]]:
     n_tasks, failures = cfg.cells[job.index % len(cfg.cells)]
     seed = cfg.seed_base + job.index
     mission = Mission(cfg.mission_config(n_tasks, failures), seed)
-    expert = RolloutPolicy(K=cfg.K)
+    expert = RolloutPolicy(K=cfg.K, min_gain_z=cfg.min_gain_z)
     expert.reset(seed=seed)
     learner = None if job.behaviour is None else ImitationPolicy(*job.behaviour)
     all_cols = list(range(len(observation.FEATURES)))
@@ -303,7 +307,8 @@ class Dataset:
         return Dataset(*(getattr(self, f.name)[rows] for f in fields(self)))
 
     def save(self, path: str | Path) -> None:
-        """The arrays as an ``.npz`` (for analysis)."""
+        """The arrays as an ``.npz`` (for analysis); the folder is made if need be."""
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)})
 
     def targets(self, temperature: float) -> np.ndarray:
@@ -420,16 +425,18 @@ def choices(policy: ImitationPolicy, data: Dataset) -> np.ndarray:
 
 
 def evaluate(policy: ImitationPolicy, data: Dataset) -> dict[str, float]:
-    """Agreement with the expert's choice and mean regret (score of the choice over the best, - 1) of the
-    policy and of the base policy (min-max's choice)."""
+    """Agreement with the expert's choice and mean regret (the expert's score of the choice over its score of its
+    own pick, - 1, at least 0: module docstring) of the policy and of the base policy (min-max's choice)."""
     pick = choices(policy, data)
     rows = np.arange(len(pick))
-    best = data.scores.min(axis=1)
     expert, base = data.expert, data.base
+    ref = data.scores[rows, expert]
+
+    def regret(p: np.ndarray) -> float:
+        return float(np.maximum(data.scores[rows, p] / ref - 1, 0.0).mean())
+
     return {"decisions": float(len(pick)), "agreement": float((pick == expert).mean()),
-            "regret": float((data.scores[rows, pick] / best - 1).mean()),
-            "base_agreement": float((base == expert).mean()),
-            "base_regret": float((data.scores[rows, base] / best - 1).mean())}
+            "regret": regret(pick), "base_agreement": float((base == expert).mean()), "base_regret": regret(base)}
 
 
 def save(policy: ImitationPolicy, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
@@ -495,6 +502,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--risk", default=d.risk, help="risk model spec (default: its default parameters)")
     p.add_argument("--planner-latency", type=float, default=d.planner_latency_s, help="re-plan cost [s]")
     p.add_argument("--K", type=int, default=d.K, help="the expert rollout's futures per candidate")
+    p.add_argument("--min-gain-z", type=float, default=d.min_gain_z, help="the expert rollout's significance rule")
     p.add_argument("--bc-missions", type=int, default=d.bc_missions)
     p.add_argument("--dagger-missions", type=int, default=d.dagger_missions)
     p.add_argument("--dagger-rounds", type=int, default=d.dagger_rounds)
@@ -512,7 +520,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     try:
         config = ImitationConfig(n_tasks=tuple(a.tasks), failures=tuple(a.failures), n_agents=a.agents, risk=a.risk,
-                                 planner_latency_s=a.planner_latency, K=a.K, bc_missions=a.bc_missions,
+                                 planner_latency_s=a.planner_latency, K=a.K, min_gain_z=a.min_gain_z, bc_missions=a.bc_missions,
                                  dagger_missions=a.dagger_missions, dagger_rounds=a.dagger_rounds,
                                  seed_base=a.seed_base, hidden=tuple(a.hidden), epochs=a.epochs, lr=a.lr,
                                  weight_decay=a.weight_decay, temperature=a.temperature, seed=a.seed)
