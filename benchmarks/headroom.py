@@ -4,6 +4,7 @@
     python benchmarks/headroom.py run --model eq5 --reps 30 --out docs/results/headroom/eq5-blocking
     python benchmarks/headroom.py table docs/results/headroom/risk-blocking docs/results/headroom/risk-blocking-k32
     python benchmarks/headroom.py speed [--missions 10]
+    python benchmarks/headroom.py decisions imitation_data.npz
 
 ``run``: a :mod:`train.experiment` grid (greedy planner, a fixed re-plan cost of 10000 s, 10 robots,
 n_tasks x failures cells, ``--reps`` paired repetitions on the study's mission seeds
@@ -12,12 +13,17 @@ the shipped ``learned-risk`` checkpoint) played by each approach of ``--approach
 ``clairvoyant`` (an upper bound, not a policy), ``rollout-K1`` / ``-K8`` / ``-K32``, ``learned-risk``,
 ``minmax-auction``, ``glocal``, ``planner-only``. ``--model``: ``risk`` (the risk model with its
 default parameters), ``risk-half`` (half its heterogeneity, ``sigma`` 0.25) or ``eq5`` (the paper's
-uniform victims). Writes ``results.csv`` (resumable), ``versus_minmax.csv`` (per cell and approach:
+uniform victims); ``--failure-timing initial`` fixes the failures' times from the initial plan
+(:attr:`glocal_env.config.MissionConfig.failure_timing`). Writes ``results.csv`` (resumable), ``versus_minmax.csv`` (per cell and approach:
 :func:`train.strategies.versus` against the min-max auction - median ratio, paired signed-rank p -
 plus the median and mean of the paired ratios), ``targets.csv`` and prints the table in markdown.
 
 ``table DIR [DIR ...]``: the table and targets of the rows of several ``run`` folders of the same model,
 mode and base seed together (e.g. an expensive approach run apart), written to the first folder.
+
+``decisions DATA``: in the labelled decisions of ``python -m train.imitation --save-data DATA``, how often
+the expert (the rollout) picks another winner than the min-max auction, by failures still to come,
+with the mean gain by the expert's scores and the picks' ``makespan_increase`` and ``hazard``.
 
 ``speed``: the CPU per decision (``time.process_time``, one core) of each approach's bids at n = 150,
 m = 10, f = 3 (the rounds of ``--missions`` missions under the risk model), and the env's cost of the
@@ -154,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
 
     approaches = tuple(args.approaches)
     mission: dict[str, Any] = {"replan": args.mode}
+    if args.failure_timing != "eq5":
+        mission["failure_timing"] = args.failure_timing
     if MODELS[args.model] is not None:
         mission["risk"] = MODELS[args.model]
     config = ExperimentConfig(approaches=approaches, n_tasks=tuple(args.tasks), n_agents=(10,),
@@ -263,12 +271,50 @@ def speed(args: argparse.Namespace) -> int:
     return 0
 
 
+def decisions(args: argparse.Namespace) -> int:
+    """What the expert's choices differ from the min-max auction's in (module docstring)."""
+    from train.imitation import ImitationConfig
+
+    path = Path(args.data)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist (python -m train.imitation ... --save-data {path})")
+    d = np.load(path)
+    cfg = ImitationConfig()
+    names = list(cfg.robot_features) + list(cfg.derived_features)
+    robots, mask, scores, expert, base = d["robots"], d["mask"], d["scores"], d["expert"], d["base"]
+    if robots.shape[2] != len(names):
+        raise ValueError(f"data: {path} has {robots.shape[2]} robot inputs, expected {len(names)} (the default "
+                         "features of train.imitation)")
+    rows = np.arange(len(expert))
+    C = mask.shape[1]
+    cells = cfg.cells
+    total = np.array([cells[i % len(cells)][1] for i in d["mission"]])
+    so_far = np.rint(robots[:, 0, names.index("failures_so_far")] * cfg.n_agents).astype(int)
+    switch = expert != base
+    gain = (scores[rows, base] - scores[rows, expert]) / scores[rows, base]
+    increase, hazard = names.index("makespan_increase"), names.index("hazard")
+    print(f"{len(expert)} decisions, the expert's pick differs from the min-max auction's in {switch.mean():.1%}")
+    print("| failures still to come | decisions | switches | mean gain of the pick (expert's scores) | "
+          "makespan_increase of the pick / the auction's | hazard of the pick / the auction's |")
+    print("|---|---|---|---|---|---|")
+    for left in sorted(set((total - so_far).tolist())):
+        sel = (total - so_far) == left
+        sw = np.flatnonzero(sel & switch & (expert < C))
+        print(f"| {left} | {sel.sum()} | {switch[sel].mean():.1%} | {gain[sel].mean():.2%} | "
+              f"{robots[sw, expert[sw], increase].mean():.3f} / {robots[sw, base[sw], increase].mean():.3f} | "
+              f"{robots[sw, expert[sw], hazard].mean():.2f} / {robots[sw, base[sw], hazard].mean():.2f} |")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="the paired grid, its table and the targets")
     r.add_argument("--model", choices=sorted(MODELS), default="risk")
     r.add_argument("--mode", choices=("blocking", "background"), default="blocking")
+    r.add_argument("--failure-timing", choices=("eq5", "initial"), default="eq5",
+                   help="when the failures strike: eq5 (re-drawn from each repair's plan) or initial (eq. 5's "
+                        "window on the initial plan, fixed from the start)")
     r.add_argument("--approaches", nargs="+", default=list(APPROACHES))
     r.add_argument("--tasks", type=int, nargs="+", default=[50, 100, 150])
     r.add_argument("--failures", type=int, nargs="+", default=[1, 2, 3])
@@ -283,9 +329,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     s = sub.add_parser("speed", help="CPU per decision at n=150, m=10, f=3")
     s.add_argument("--missions", type=int, default=10)
     s.add_argument("--approaches", nargs="+", default=[a for a in APPROACHES if a != "planner-only"])
+    dd = sub.add_parser("decisions", help="where the expert's choices differ from the auction's")
+    dd.add_argument("data", help="labelled decisions (.npz) of python -m train.imitation --save-data")
     a = p.parse_args(argv)
     try:
-        return {"run": run, "table": table, "speed": speed}[a.command](a)
+        return {"run": run, "table": table, "speed": speed, "decisions": decisions}[a.command](a)
     except (TypeError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
