@@ -68,7 +68,8 @@ def _check_seed(seed: object, field: str) -> int:
 
 
 class RolloutPolicy(Policy):
-    """Bid for the winner whose rollout under ``base`` gives the lowest mean makespan (module docstring).
+    """Bid for the winner with the lowest mean rollout makespan under ``base`` among those that beat ``base``'s own
+    choice significantly (module docstring).
 
     Args:
         K: futures per candidate (int >= 1).
