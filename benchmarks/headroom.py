@@ -271,20 +271,27 @@ def speed(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pair(robots: np.ndarray, rows: np.ndarray, pick: np.ndarray, base: np.ndarray, col: int, digits: int) -> str:
+    """Feature ``col``'s mean over the picks of decisions ``rows`` / over the auction's picks ("-": no rows)."""
+    if not rows.size:
+        return "-"
+    return f"{robots[rows, pick[rows], col].mean():.{digits}f} / {robots[rows, base[rows], col].mean():.{digits}f}"
+
+
 def decisions(args: argparse.Namespace) -> int:
     """What the expert's choices differ from the min-max auction's in (module docstring)."""
-    from train.imitation import ImitationConfig
+    from train.imitation import saved_config
 
     path = Path(args.data)
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist (python -m train.imitation ... --save-data {path})")
     d = np.load(path)
-    cfg = ImitationConfig()
+    cfg = saved_config(d, str(path))
     names = list(cfg.robot_features) + list(cfg.derived_features)
     robots, mask, scores, expert, base = d["robots"], d["mask"], d["scores"], d["expert"], d["base"]
-    if robots.shape[2] != len(names):
-        raise ValueError(f"data: {path} has {robots.shape[2]} robot inputs, expected {len(names)} (the default "
-                         "features of train.imitation)")
+    missing = [n for n in ("failures_so_far", "makespan_increase", "hazard") if n not in names]
+    if missing:
+        raise ValueError(f"data: {path} was trained without the feature {missing[0]!r}")
     rows = np.arange(len(expert))
     C = mask.shape[1]
     cells = cfg.cells
@@ -299,20 +306,21 @@ def decisions(args: argparse.Namespace) -> int:
     print("|---|---|---|---|---|---|")
     for left in sorted(set((total - so_far).tolist())):
         sel = (total - so_far) == left
-        sw = np.flatnonzero(sel & switch & (expert < C))
+        sw = np.flatnonzero(sel & switch & (expert < C))  # switches to a robot (not to "nobody")
         print(f"| {left} | {sel.sum()} | {switch[sel].mean():.1%} | {gain[sel].mean():.2%} | "
-              f"{robots[sw, expert[sw], increase].mean():.3f} / {robots[sw, base[sw], increase].mean():.3f} | "
-              f"{robots[sw, expert[sw], hazard].mean():.2f} / {robots[sw, base[sw], hazard].mean():.2f} |")
+              f"{_pair(robots, sw, expert, base, increase, 3)} | {_pair(robots, sw, expert, base, hazard, 2)} |")
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from glocal_env.config import FAILURE_TIMINGS
+
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="the paired grid, its table and the targets")
     r.add_argument("--model", choices=sorted(MODELS), default="risk")
     r.add_argument("--mode", choices=("blocking", "background"), default="blocking")
-    r.add_argument("--failure-timing", choices=("eq5", "initial"), default="eq5",
+    r.add_argument("--failure-timing", choices=FAILURE_TIMINGS, default="eq5",
                    help="when the failures strike: eq5 (re-drawn from each repair's plan) or initial (eq. 5's "
                         "window on the initial plan, fixed from the start)")
     r.add_argument("--approaches", nargs="+", default=list(APPROACHES))

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from glocal_env.config import INSERTIONS, REPLAN_MODES, REPLY_MODELS, MissionConfig
+from glocal_env.config import FAILURE_TIMINGS, INSERTIONS, REPLAN_MODES, REPLY_MODELS, MissionConfig
 from glocal_env.latency import LATENCY_MODELS
 from glocal_env.state import MissionResult
 from policies import POLICY_NAMES, make_policy, run_episode
@@ -38,7 +38,7 @@ def add_parser(subparsers: Any) -> None:
                    help="further disturbances, KIND[:COUNT][:KEY=VALUE,...]: partial:2 temporary:1:max_duration_s=3000 "
                         "new_tasks:3:timing=rate,rate_per_s=1e-4 (glocal_env.disturbances; --failures stays the "
                         "count of full failures)")
-    p.add_argument("--failure-timing", choices=("eq5", "initial"), default=None,
+    p.add_argument("--failure-timing", choices=FAILURE_TIMINGS, default=None,
                    help="when the --failures strike: eq5 (default: re-drawn from each repair's plan) or initial "
                         "(eq. 5's window on the initial plan, fixed from the start)")
     p.add_argument("--risk", default=None, metavar="SPEC",

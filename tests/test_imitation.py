@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -200,3 +201,29 @@ def test_fast_scores_match_the_plain_forward_pass(robots, seed):
     got, nobody = policy.scores(obs)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
     assert nobody == pytest.approx(team, rel=1e-12, abs=1e-12)
+
+
+def test_saved_decisions_carry_their_config_and_the_headroom_report_reads_it(tmp_path, capsys):
+    """--save-data writes the config beside the decisions; headroom.py decisions reads the cells from it (not from
+    the defaults) and refuses a file without one."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import headroom
+
+    config = imitation.ImitationConfig(n_tasks=(20,), failures=(2,), n_agents=5, K=2, bc_missions=3, dagger_rounds=0,
+                                       epochs=10, hidden=(8,))
+    path = tmp_path / "sub" / "data.npz"
+    imitation.train(config, save_data=path)
+    saved = np.load(path)
+    assert imitation.saved_config(saved) == config
+    assert headroom.main(["decisions", str(path)]) == 0
+    out = capsys.readouterr().out
+    n = len(saved["expert"])
+    rows = [line.split("|")[1:3] for line in out.splitlines()[3:]]
+    assert out.startswith(f"{n} decisions") and rows
+    assert {int(a) for a, _ in rows} <= {0, 1} and sum(int(b) for _, b in rows) == n  # f = 2: 1 or 0 to come
+    bare = tmp_path / "bare.npz"
+    np.savez(bare, **{k: saved[k] for k in saved.files if k != "config_json"})
+    assert headroom.main(["decisions", str(bare)]) == 2
+    assert "no config_json" in capsys.readouterr().err

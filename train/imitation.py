@@ -43,6 +43,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -306,10 +307,12 @@ class Dataset:
     def subset(self, rows: np.ndarray) -> Dataset:
         return Dataset(*(getattr(self, f.name)[rows] for f in fields(self)))
 
-    def save(self, path: str | Path) -> None:
-        """The arrays as an ``.npz`` (for analysis); the folder is made if need be."""
+    def save(self, path: str | Path, config: ImitationConfig | None = None) -> None:
+        """The arrays as an ``.npz`` (for analysis), with ``config`` as JSON in ``config_json`` (what the decisions
+        came from: :func:`saved_config` reads it back); the folder is made if need be."""
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)})
+        extra = {} if config is None else {"config_json": np.array(json.dumps(config.to_json()))}
+        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)}, **extra)
 
     def targets(self, temperature: float) -> np.ndarray:
         """(N, C + 1) target distributions (module docstring)."""
@@ -321,6 +324,15 @@ class Dataset:
         z = np.where(np.isfinite(self.scores), -(self.scores - best) / (temperature * best), -np.inf)
         z = np.exp(z - z.max(axis=1, keepdims=True))
         return z / z.sum(axis=1, keepdims=True)
+
+
+def saved_config(data: Mapping[str, np.ndarray], source: str = "data") -> ImitationConfig:
+    """The :class:`ImitationConfig` a :meth:`Dataset.save` file was written with (its ``config_json``)."""
+    if "config_json" not in data:
+        raise ValueError(f"{source}: no config_json; write it with python -m train.imitation --save-data")
+    fields_ = json.loads(str(data["config_json"]))
+    fields_.pop("cells", None)
+    return ImitationConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields_.items()})
 
 
 def fit(data: Dataset, config: ImitationConfig, *, device: str = "cpu") -> tuple[ImitationPolicy, dict[str, Any]]:
@@ -482,7 +494,7 @@ def train(config: ImitationConfig, *, executor: str = "serial", workers: int | N
         say(json.dumps(entry))
     assert policy is not None
     if save_data is not None:
-        Dataset.build(decisions, config).save(save_data)
+        Dataset.build(decisions, config).save(save_data, config)
     return policy, history
 
 
