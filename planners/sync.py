@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from scenarios._graph import find_cycle
+
 if TYPE_CHECKING:
     from planners.problem import PlanningState
 
@@ -110,32 +112,7 @@ def deadlock_cycle(routes: Any) -> list[tuple[int, int]] | None:
         shared = [t for t in r if count[t] > 1]
         for s, u in zip(shared, shared[1:]):
             succ.setdefault(s, []).append((u, a))
-    state: dict[int, int] = {}  # 1: on the DFS path, 2: done
-    for root in sorted(succ):
-        if state.get(root):
-            continue
-        path: list[tuple[int, int]] = []  # (task, robot of the edge leaving it)
-        stack = [(root, iter(succ.get(root, [])))]
-        state[root] = 1
-        while stack:
-            t, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                state[t] = 2
-                stack.pop()
-                if path:
-                    path.pop()
-                continue
-            u, a = nxt
-            if state.get(u) == 1:
-                path.append((t, a))
-                tasks = [x for x, _ in path]
-                return path[tasks.index(u):]
-            if not state.get(u):
-                path.append((t, a))
-                state[u] = 1
-                stack.append((u, iter(succ.get(u, []))))
-    return None
+    return find_cycle(succ)
 
 
 def planner_problem(state: PlanningState, near: np.ndarray | None = None) -> tuple:

@@ -51,6 +51,8 @@ from typing import Any
 
 import numpy as np
 
+from scenarios._graph import find_cycle
+
 ROUTE_ENDS = ("open", "start", "nearest_depot")
 MAKESPAN_OBJECTIVE = (1.0, 0.0)
 ECTSP_OBJECTIVE = (1.0, 0.1)
@@ -156,30 +158,13 @@ def _check_precedence(pairs: np.ndarray, n: int, caps: np.ndarray, req: np.ndarr
         seen[(i, j)] = k
     if not seen:
         return
-    succ: dict[int, list[int]] = {}
+    succ: dict[int, list[tuple[int, None]]] = {}
     for i, j in pairs.tolist():
-        succ.setdefault(i, []).append(j)
-    state: dict[int, int] = {}  # 1: on the DFS stack, 2: done
-    for start in sorted(succ):
-        if state.get(start):
-            continue
-        stack = [(start, iter(succ.get(start, [])))]
-        path = [start]
-        state[start] = 1
-        while stack:
-            t, it = stack[-1]
-            nxt = next(it, None)
-            if nxt is None:
-                state[t] = 2
-                stack.pop()
-                path.pop()
-            elif state.get(nxt) == 1:
-                cycle = path[path.index(nxt):] + [nxt]
-                raise ValueError(f"precedence: cycle {' -> '.join(map(str, cycle))}")
-            elif not state.get(nxt):
-                state[nxt] = 1
-                stack.append((nxt, iter(succ.get(nxt, []))))
-                path.append(nxt)
+        succ.setdefault(i, []).append((j, None))
+    cycle = find_cycle(succ)
+    if cycle is not None:
+        tasks = [t for t, _ in cycle] + [cycle[0][0]]
+        raise ValueError(f"precedence: cycle {' -> '.join(map(str, tasks))}")
     for group in _groups(pairs, n):
         need = np.unique(req[group])
         if not caps[:, need].all(axis=1).any():

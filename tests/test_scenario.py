@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from scenarios._graph import find_cycle
 from scenarios.scenario import Scenario, generate_scenario
 
 
@@ -206,3 +207,31 @@ def test_generator_rejects_bad_precedence_counts() -> None:
         generate_scenario(5, 3, precedence_pairs=1.5)
     with pytest.raises(TypeError, match="precedence_pairs"):
         generate_scenario(5, 3, precedence_pairs="3")
+
+
+def _has_cycle(edges: list[tuple[int, int, int]]) -> bool:
+    """Brute force: strip nodes without successors until none is left (acyclic) or none can go (a cycle)."""
+    left = list(edges)
+    while True:
+        sinks = {j for _, j, _ in left} - {i for i, _, _ in left}
+        if not left:
+            return False
+        if not sinks:
+            return True
+        left = [e for e in left if e[1] not in sinks]
+
+
+@settings(max_examples=300, deadline=None)
+@given(edges=st.lists(st.tuples(st.integers(0, 6), st.integers(0, 6), st.integers(0, 2)), max_size=14))
+def test_find_cycle_agrees_with_brute_force(edges) -> None:
+    succ: dict[int, list[tuple[int, int]]] = {}
+    for i, j, label in edges:
+        succ.setdefault(i, []).append((j, label))
+    cycle = find_cycle(succ)
+    assert (cycle is not None) == _has_cycle(edges)
+    if cycle is not None:  # a real cycle: distinct nodes, each entry's edge (with its label) leads to the next
+        nodes = [t for t, _ in cycle]
+        assert len(set(nodes)) == len(nodes) >= 1
+        for (t, label), u in zip(cycle, nodes[1:] + nodes[:1]):
+            assert (u, label) in succ[t]
+    assert find_cycle(succ) == cycle  # deterministic
