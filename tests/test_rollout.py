@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import glocal_env
@@ -124,7 +124,9 @@ def _rounds_with_a_choice(seed: int, n: int = 4) -> list:
 def test_the_significance_rule_switches_only_to_a_candidate_whose_paired_gain_clears_it(seed, z):
     """Reconstruct the rule from the per-future makespans: the base's choice unless some candidate's mean paired
     gain exceeds z standard errors, then the lowest mean among those that do; z = 0 is the plain argmin."""
-    for i, state in enumerate(_rounds_with_a_choice(seed)):
+    rounds = _rounds_with_a_choice(seed)
+    assume(len(rounds) > 0)  # about one seed in six (seed 0 among them) has no such round: it would check nothing
+    for i, state in enumerate(rounds):
         policy = RolloutPolicy(K=4, min_gain_z=z)
         policy.reset(seed=i)
         pick = policy.choose(state.clone())
