@@ -753,6 +753,12 @@ class Mission:
         """Drawn full failures not injected before the end (so far)."""
         return self._schedule.not_injected.get("full", 0)
 
+    @property
+    def failures_to_come(self) -> int:
+        """Full failures the disturbance model still holds: its count, less those injected and those given up."""
+        sched = self._schedule
+        return sum(spec.count - done for spec, done in zip(sched.specs, sched.done) if spec.kind == "full")
+
     # -- results -------------------------------------------------------------------------
 
     @property
