@@ -53,10 +53,15 @@ partners_missing     robots of i's next synchronized task not yet waiting there 
                      included), i excluded, / n_agents
 own_wait             i's expected waiting for partners at its synchronized tasks from now
                      (the projected schedule, :func:`glocal_env.sync.project`), / T
+failures_to_come     full failures the mission's disturbance model still holds (its
+                     count, less those injected and those given up), / n_agents: what a
+                     team knows of its failure model (as :class:`~policies.RolloutPolicy`
+                     does), not of its draws
 ==================== =================================================================
 
 The last five (:data:`SYNC_FEATURES`, synchronized tasks, :mod:`glocal_env.sync`) were appended after
 ``hazard``; all five are 0 in scenarios without synchronized tasks (nothing is computed for them).
+``failures_to_come`` was appended after them.
 
 ``replan_cost`` to ``planner_ratio`` (the decision features, :data:`DECISION_FEATURES`,
 :mod:`glocal_env.decision`) are the same for every robot and are computed only on request (the env's ``decision_features=True``, the
@@ -71,7 +76,8 @@ planner_ratio * replan_makespan < repair_makespan`` (the ``adaptive`` policy's r
 Bounds (the observation space's Box): every feature is >= 0. By construction
 ``distance`` <= 1 (robots stay inside the bounding box of starts and tasks: they move
 on straight lines between those points), the flags, ``task_duration``,
-``live_capable_robots``, ``mission_progress`` and ``failures_so_far`` are <= 1, and
+``live_capable_robots``, ``mission_progress``, ``failures_so_far`` and ``failures_to_come`` are <= 1
+(full failures leave a robot: at most n_agents - 1), and
 ``own_load``, ``tasks_left_in_round`` <= n_agents (at most n_tasks tasks over
 N = max(1, n_tasks / n_agents)), ``hazard`` <= n_agents (a share of at most every live
 robot's hazard over their mean). The eight time features (``insertion_cost``,
@@ -153,6 +159,7 @@ FEATURES: tuple[str, ...] = (
     "own_sync_tasks",
     "partners_missing",
     "own_wait",
+    "failures_to_come",
 )
 _N_FEATURES = len(FEATURES)
 #: The synchronized-task features (module docstring).
@@ -184,8 +191,8 @@ DISTURBANCE_COLUMNS: tuple[str, ...] = ("kind_full", "kind_partial", "kind_tempo
     "has_capability", "is_initiator", "distance", "insertion_cost", "own_finish", "team_finish", "makespan_increase",
     "own_load", "task_duration", "tasks_left_in_round", "live_capable_robots", "mission_progress", "failures_so_far",
     "time_elapsed"))
-_REPLAN_COST, _BACKGROUND, _RATIO, _HAZARD = (FEATURES.index(name) for name in (
-    "replan_cost", "background_replan", "planner_ratio", "hazard"))
+_REPLAN_COST, _BACKGROUND, _RATIO, _HAZARD, _TO_COME = (FEATURES.index(name) for name in (
+    "replan_cost", "background_replan", "planner_ratio", "hazard", "failures_to_come"))
 _T_DX, _T_DY, _T_DURATION, _T_SELF_CAPABLE, _T_NEGOTIATED, _T_OWN_ROUTE, _T_ALLOCATED = (TASK_COLUMNS.index(name) for name in (
     "dx", "dy", "duration", "self_capable", "under_negotiation", "in_own_route", "allocated"))
 _A_DX, _A_DY, _A_FINISH, _A_LOAD, _A_CAPABLE, _A_IS_SELF, _A_INSERTION_COST = (AGENT_COLUMNS.index(name) for name in (
@@ -251,6 +258,7 @@ def vector_obs(mission: Mission, *, decision_features: bool = True) -> np.ndarra
               len(st.failures), st.time_s)
     if mission_risk(mission) is not None:  # else the kernel's uniform value
         out[:, _HAZARD] = observed_hazards(mission)
+    out[st.agent_alive, _TO_COME] = mission.failures_to_come / st.route_len.shape[0]
     _sync_features(mission, out, v, s)
     if not decision_features:
         return out

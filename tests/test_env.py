@@ -200,3 +200,31 @@ def test_pettingzoo_make_by_id(monkeypatch):
     assert glocal_v0.register_env() is True  # again: no duplicate, no warning
     monkeypatch.delattr(pettingzoo, "register")
     assert glocal_v0.register_env() is False  # degrades cleanly without a registry
+
+
+@pytest.mark.parametrize("approach", ["minmax-auction", "planner-only"])
+def test_failures_to_come_counts_down_the_models_full_failures(approach):
+    """``failures_to_come`` x n_agents = the full failures drawn less those injected and given up, at every round,
+    whatever the bids and with other kinds mixed in; 0 on failed robots' rows and at the end."""
+    from glocal_env.config import MissionConfig
+    from glocal_env.mission import Mission
+    from glocal_env.observation import vector_obs
+    from policies import make_policy
+
+    col = FEATURES.index("failures_to_come")
+    config = MissionConfig(n_tasks=20, n_agents=5, n_failures=3, planner="greedy", disturbances=["partial:1"])
+    policy = make_policy(approach)
+    seen = set()
+    for seed in range(6):
+        m = Mission(config, seed)
+        while not m.done:
+            obs = vector_obs(m)
+            live = m.state.agent_alive
+            left = 3 - m.injected_by_kind["full"] - m.not_injected_by_kind["full"]
+            assert m.failures_to_come == left
+            np.testing.assert_allclose(obs[live, col] * 5, left, rtol=1e-6)
+            assert not obs[~live, col].any()
+            seen.add(left)
+            m.resolve(policy.bids(obs))
+        assert m.failures_to_come == 0
+    assert len(seen) >= 2  # rounds before and after a full failure were checked
