@@ -5,7 +5,8 @@
 3. an adopted background plan that emptied a route kept the robot's old planned finish (makespan overstated);
 4. greedy reported no work with precedence, so ``latency_model="work"`` raised mid-mission;
 5. a moot background plan (team done before it arrived) dropped the next disturbance from the counts;
-6. a failure after the last completion logged the end before it (the clock ran back).
+6. a failure after the last completion logged the end before it (the clock ran back);
+7. the tick reference injected a disturbance due in the tick in which the robots finished (the core ends first).
 """
 
 from __future__ import annotations
@@ -15,8 +16,11 @@ import pytest
 
 import glocal_env
 from glocal_env.config import MissionConfig
+from glocal_env.disturbances import DisturbanceSpec
 from glocal_env.mission import Mission
 from policies import make_policy, run_episode
+from scenarios.scenario import generate_scenario
+from tests.tick_reference import run_reference
 
 
 def _no_task_twice(mission: Mission) -> None:
@@ -141,3 +145,28 @@ def test_soak_reproductions_keep_every_invariant(seed):
 
     c = soak.case(seed)
     assert soak.check_mission(c.kwargs, c.bidder, c.negotiate, c.seed, reference=None) == []
+
+
+def test_the_tick_reference_ends_before_a_disturbance_due_in_the_robots_last_tick():
+    # a new task due at the first tick after the initial makespan (window (1, 1)): the robots finished within that
+    # tick, so it comes after the end and is not injected; the reference looked for the end only at a tick's start
+    sc = generate_scenario(6, 3, 1, seed=0, area_m=3_000.0, duration_range_s=(10, 300))
+    cfg = MissionConfig(scenario=sc, planner="greedy", n_failures=0, tick_s=2.5,
+                        disturbances=[DisturbanceSpec("new_tasks", 1, window=(1.0, 1.0))])
+    m = Mission(cfg, 0)
+    assert m.done and m.result().disturbances_not_injected == 1 and m.state.disturbances == []
+    ref, counts = run_reference(cfg, 0, lambda r, views, state: np.where(r.capable, 1.0, -1.0))
+    assert ref.disturbances == [] and not ref.task_released[6]  # was: released at 542.5 s and done at 758.6 s
+    assert counts["disturbances_not_injected"] == 1
+    assert counts["makespan_s"] == pytest.approx(m.result().makespan_s, rel=1e-12)
+    assert [(j, a) for j, a, _ in ref.completions] == [(j, a) for j, a, _ in m.state.completions]
+
+
+# the soak's reproductions (new tasks, 40-tick-late broadcasts, a 2.5 s tick): the reference completed the new task
+# the core, rightly, never released
+@pytest.mark.parametrize("seed", [438086708576, 438086750808])
+def test_soak_reproductions_agree_with_the_tick_reference(seed):
+    from tests import soak
+
+    c = soak.case(seed)
+    assert soak.check_mission(c.kwargs, c.bidder, c.negotiate, c.seed, reference=True) == []

@@ -2,8 +2,9 @@
 
 Steps the clock one tick at a time, moves every robot by one tick's worth of travel
 and work (a stopped robot stands still until it resumes, mid-tick if need be), and
-checks at every tick for plan arrivals, disturbances (retrying a postponed one every
-tick) and the end. Motion and scheduling are written independently of
+checks at every tick for plan arrivals, the end and disturbances (retrying a postponed one
+every tick); a disturbance due in the tick in which the robots finished comes after their end
+and is not injected, as in the core. Motion and scheduling are written independently of
 :mod:`glocal_env.mission` / ``dynamics.advance``; the decision rules (eq. 5 and the
 other timings, the disturbance draws and models' choices, reply visibility, winner,
 insertion and removal) are the shared ones, since they are what both must agree on.
@@ -210,9 +211,6 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
     k = 0
     again = False  # a local repair just ended: look for another disturbance due at the same instant first
     while True:
-        if arrival is None and not st.executing().any():
-            sched.drop()
-            break
         if not again:
             k += 1
             move(st, static, k * tick - st.time_s)
@@ -227,6 +225,9 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
             schedule()
         if arrival is not None:
             continue
+        if not st.executing().any():  # the end (the robots may have finished within this tick) before anything due now
+            sched.drop()
+            break
         strike = None
         # a postponed disturbance is retried at every tick: it is due now, and ties go in spec order (as the core's)
         due = [(now if s in postponed else t, s) for s, t in enumerate(sched.due_s) if t is not None and t <= now + 1e-6]
