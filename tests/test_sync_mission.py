@@ -241,7 +241,8 @@ def test_observation_columns():
         vector_obs,
     )
 
-    assert FEATURES[-len(SYNC_FEATURES):] == SYNC_FEATURES
+    start = FEATURES.index("hazard") + 1  # appended after hazard, before failures_to_come
+    assert FEATURES[start:start + len(SYNC_FEATURES)] == SYNC_FEATURES
     cfg = MissionConfig(scenario=sync_scenario(16, 6, 5, fraction=0.4), n_failures=3, planner="greedy")
     low, high = bounds(FEATURES, 6)
     checked = 0
@@ -277,7 +278,7 @@ def test_observation_without_sync_is_unchanged():
     assert mission.static.robots_required is None and mission.state.agent_waiting is None
     obs = vector_obs(mission)
     live = mission.state.agent_alive
-    assert obs[live, :len(FEATURES) - len(SYNC_FEATURES)].any()
+    assert obs[live, :FEATURES.index(SYNC_FEATURES[0])].any()
     for name in SYNC_FEATURES:
         assert (obs[:, FEATURES.index(name)] == 0).all()
 
