@@ -7,9 +7,10 @@ the round's team features: every robot declines and the planner is called), in u
 min-max auction's finish time: robot ``i`` scores ``kappa * (MLP(x_i) - finish_gap_i)``, "nobody"
 ``kappa * MLP(t)``. With the robot MLP at 0 and the nobody MLP low the policy is the min-max
 auction (the best-finishing robot wins). Trained by
-imitation of ``rollout`` (behaviour cloning, then DAgger: :mod:`train.imitation`), the
-scores are the logits of a softmax over the round's candidates and "nobody"; at inference the
-highest score wins: robot ``i`` bids ``d / (1 + d)`` with ``d = s_i - s_nobody`` when
+imitation of ``rollout`` (behaviour cloning, then DAgger: :mod:`train.imitation`), ``-score / kappa``
+predicts each candidate's rollout makespan relative to the min-max auction's pick (the regression
+loss; with the choice loss the scores are the logits of a softmax over the round's candidates and
+"nobody"); at inference the highest score wins: robot ``i`` bids ``d / (1 + d)`` with ``d = s_i - s_nobody`` when
 ``d > 0`` (strictly increasing, in (0, 1)), every other robot declines. So the winner among the
 robots whose reply the initiator reads is the best-scored one, and the planner is called when
 "nobody" scores above all of them.

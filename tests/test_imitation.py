@@ -82,8 +82,8 @@ def test_episode_deterministic_and_complete():
 
 def test_tiny_bc_dagger_agrees_with_its_labels():
     config = imitation.ImitationConfig(n_tasks=(30,), failures=(2,), n_agents=6, K=2, bc_missions=8,
-                                       dagger_missions=4, dagger_rounds=1, epochs=300, hidden=(16,), temperature=0.0,
-                                       holdout=False)
+                                       dagger_missions=4, dagger_rounds=1, epochs=300, hidden=(16,), loss="choice",
+                                       temperature=0.0, holdout=False)
     policy, history = imitation.train(config)
     assert [h["round"] for h in history] == [0, 1]
     assert history[1]["decisions"] == history[0]["decisions"] + history[1]["new_decisions"]
@@ -100,6 +100,34 @@ def test_tiny_bc_dagger_agrees_with_its_labels():
     assert held["held_out_regret"] <= base + 1e-12  # epoch 0 is the min-max auction
     w1, w2 = imitation.behaviour_weights(again), imitation.behaviour_weights(again2)
     assert all(np.array_equal(w1[k], w2[k]) for k in w1)  # same seed and data -> same weights
+
+
+def test_regression_fits_the_experts_relative_scores():
+    """The regression loss lowers the squared error of the predicted relative scores below the auction's start
+    (robot: its finish gap; nobody: 1), picks the lowest prediction, and never keeps weights that do worse on
+    held-out missions than the auction (epoch 0)."""
+    config = imitation.ImitationConfig(n_tasks=(30,), failures=(2,), n_agents=6, K=2, bc_missions=10,
+                                       dagger_rounds=0, epochs=200, hidden=(16,), holdout=False)
+    assert config.loss == "regression"
+    data = imitation.Dataset.build([{**d, "mission": i} for i, m in enumerate(imitation.collect(config, range(10), None))
+                                    for d in m], config)
+    target, valid = data.relative(), np.isfinite(data.scores)
+    assert np.allclose(target[np.arange(len(target)), data.base], 0.0)
+    start = np.concatenate([data.gap, np.ones((len(data.gap), 1))], axis=1)
+
+    def error(pred):
+        return float(np.mean((pred - target)[valid] ** 2))
+
+    policy, kept = imitation.fit(data, config)
+    scores = imitation.candidate_scores(policy, data)
+    assert policy.kappa == pytest.approx(imitation.KAPPA0, rel=1e-6) and kept["epoch"] == config.epochs
+    assert error(-scores / policy.kappa) < 0.5 * error(start)
+    picks = imitation.choices(policy, data)
+    assert np.array_equal(scores[np.arange(len(picks)), picks], scores.max(axis=1))
+    assert imitation.evaluate(policy, data)["gain"] == pytest.approx(
+        float(np.mean(target[np.arange(len(picks)), picks])))
+    held = imitation.fit(data, config.with_(holdout=True))[1]
+    assert held["held_out_missions"] == 2 and held["held_out_gain"] <= 1e-12  # the auction's gain is 0
 
 
 def test_save_load_round_trip(tmp_path):

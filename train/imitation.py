@@ -20,14 +20,24 @@ choices; each DAgger round plays ``dagger_missions`` new missions with the curre
 policy, labels the states it visits with the expert's scores, adds them to the data set and
 retrains from scratch on all of it.
 
-Loss: cross-entropy of the softmax over the candidates' scores (the robots' shared scorer and
-the "nobody" scorer) against the expert's choice, optionally softened by ``temperature``: the
-target is then ``softmax(-(score - best) / (temperature * best))`` over the expert's mean
-makespans (``temperature = 0``, the default: the expert's pick only). Training starts from the
-min-max auction (:func:`fit`) and keeps the weights with the lowest regret on held-out missions
-(the expert's score of the choice over its score of its own pick, minus 1, at least 0: a
-candidate the expert did not find significantly better counts as no gain), the start included:
-a model that does not generalise beyond the auction stays the auction.
+Loss (``loss``):
+
+- ``"regression"`` (the default): the scorers predict each candidate's expert score relative to the
+  base policy's pick, ``q = score / score_base - 1`` (the robot scorer's ``-(MLP(x) - finish_gap)``, the
+  nobody scorer's ``-MLP(t)``), by the mean squared error over every candidate; the policy picks the
+  lowest prediction. Every candidate's K-future mean is a label, not only the expert's pick, so the noise
+  of the expert's choice averages out. The weights kept are those with the lowest held-out mean ``q`` of
+  the policy's picks (``held_out_gain``; 0 for the base policy; an unbiased estimate on missions the model
+  did not train on).
+- ``"choice"``: cross-entropy of the softmax over the candidates' scores against the expert's choice,
+  optionally softened by ``temperature``: the target is then ``softmax(-(score - best) / (temperature *
+  best))`` over the expert's mean makespans (``temperature = 0``: the expert's pick only). The weights
+  kept are those with the lowest held-out regret (the expert's score of the choice over its score of its
+  own pick, minus 1, at least 0: a candidate the expert did not find significantly better counts as no
+  gain).
+
+Both start from the min-max auction (:func:`fit`) and the held-out check includes that start: a model
+that does not generalise beyond the auction stays the auction.
 
 Determinism: missions and labels depend only on their seeds (any executor); training seeds torch
 (``torch.manual_seed``, deterministic algorithms, one thread) and runs on CPU by default or on
@@ -61,16 +71,18 @@ from policies.imitation import (
 #: The team vector's features (the "nobody" scorer's inputs): the round's context and the decision features.
 TEAM_FEATURES: tuple[str, ...] = ("team_finish", "task_duration", "tasks_left_in_round", "live_capable_robots",
                                   "mission_progress", "failures_so_far", "time_elapsed", "replan_cost",
-                                  "repair_makespan", "replan_makespan", "planner_ratio")
+                                  "repair_makespan", "replan_makespan", "planner_ratio", "failures_to_come")
 #: The scores' initial scale (``kappa``, per unit of ``finish_gap``) and the "nobody" scorer's initial bias (in
 #: units of finish_gap: a full initial makespan): training starts from the min-max auction (:func:`fit`).
 KAPPA0, NOBODY0 = 100.0, -1.0
+#: The training losses (module docstring).
+LOSSES = ("regression", "choice")
 #: The per-robot scorer's observation features (the derived gaps are added: DERIVED_FEATURES).
 ROBOT_FEATURES: tuple[str, ...] = ("has_capability", "is_initiator", "distance", "insertion_cost", "own_finish",
                                    "team_finish", "makespan_increase", "own_load", "task_duration",
                                    "tasks_left_in_round", "live_capable_robots", "mission_progress",
                                    "failures_so_far", "time_elapsed", "replan_cost", "repair_makespan",
-                                   "replan_makespan", "planner_ratio", "hazard")
+                                   "replan_makespan", "planner_ratio", "hazard", "failures_to_come")
 
 
 @dataclass(frozen=True)
@@ -87,9 +99,10 @@ class ImitationConfig:
         seed_base: the first training mission seed.
         hidden: the scorers' hidden layer widths.
         epochs, lr, weight_decay: full-batch Adam steps, learning rate, L2 weight decay.
-        temperature: the targets' softness (module docstring; 0: the expert's argmin).
+        loss: ``"regression"`` or ``"choice"`` (module docstring).
+        temperature: the ``"choice"`` targets' softness (module docstring; 0: the expert's argmin).
         seed: torch's seed.
-        holdout: keep the weights with the lowest regret on held-out missions (:func:`fit`), else the last.
+        holdout: keep the weights that do best on held-out missions (:func:`fit`), else the last.
     """
 
     n_tasks: tuple[int, ...] = (50, 100, 150)
@@ -99,14 +112,15 @@ class ImitationConfig:
     planner_latency_s: float = 10000.0
     K: int = 8
     min_gain_z: float = 1.0
-    bc_missions: int = 300
-    dagger_missions: int = 150
+    bc_missions: int = 1200
+    dagger_missions: int = 300
     dagger_rounds: int = 2
     seed_base: int = 10**9
     hidden: tuple[int, ...] = (32, 32)
-    epochs: int = 300
-    lr: float = 3e-3
+    epochs: int = 1500
+    lr: float = 1e-3
     weight_decay: float = 1e-4
+    loss: str = "regression"
     temperature: float = 0.0
     seed: int = 0
     holdout: bool = True
@@ -139,6 +153,8 @@ class ImitationConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or \
                     (name == "lr" and v == 0):
                 raise ValueError(f"{name}: expected a finite number {'> 0' if name == 'lr' else '>= 0'}, got {v!r}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss: expected one of {LOSSES}, got {self.loss!r}")
         if max(self.failures) >= self.n_agents:
             raise ValueError(f"failures: {max(self.failures)} failures leave no robot of {self.n_agents}")
         as_risk(self.risk)
@@ -314,6 +330,11 @@ class Dataset:
         extra = {} if config is None else {"config_json": np.array(json.dumps(config.to_json()))}
         np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)}, **extra)
 
+    def relative(self) -> np.ndarray:
+        """(N, C + 1) each candidate's expert score over the base policy's pick's, - 1 (0 where padded)."""
+        base = self.scores[np.arange(len(self.scores)), self.base][:, None]
+        return np.where(np.isfinite(self.scores), self.scores / base - 1.0, 0.0)
+
     def targets(self, temperature: float) -> np.ndarray:
         """(N, C + 1) target distributions (module docstring)."""
         best = self.scores.min(axis=1, keepdims=True)
@@ -341,8 +362,10 @@ def fit(data: Dataset, config: ImitationConfig, *, device: str = "cpu") -> tuple
     The robot scorer is ``kappa * (MLP(x) - finish_gap)``, the "nobody" scorer ``kappa * MLP(t)``, with the last
     layers' weights at 0, the robot's bias at 0, the nobody's at ``NOBODY0`` and ``kappa`` at ``KAPPA0`` (learned
     through its log): training starts from the min-max auction.
-    Missions numbered 0 mod 5 are held out: every 10 epochs the held-out mean regret is measured and the weights
-    with the lowest (the earliest on ties, epoch 0 included) are kept.
+    With ``loss="regression"`` ``kappa`` stays ``KAPPA0`` (the scores are ``-kappa`` times the predicted relative
+    scores). Missions numbered 0 mod 5 are held out: every 10 epochs the held-out criterion (the mean relative
+    score of the picks, or the mean regret with ``loss="choice"``) is measured and the weights with the lowest
+    (the earliest on ties, epoch 0 included) are kept.
     """
     import torch
 
@@ -366,7 +389,9 @@ def fit(data: Dataset, config: ImitationConfig, *, device: str = "cpu") -> tuple
         T = torch.as_tensor((train_set.team - t_mean) / t_std, **f32)
         G = torch.as_tensor(train_set.gap, **f32)
         M = torch.as_tensor(train_set.mask, device=dev)
-        Y = torch.as_tensor(train_set.targets(config.temperature), **f32)
+        regression = config.loss == "regression"
+        Y = torch.as_tensor(train_set.relative() if regression else train_set.targets(config.temperature), **f32)
+        valid = torch.cat([M, torch.ones((len(M), 1), dtype=torch.bool, device=dev)], dim=1)
 
         def net(d_in: int, bias: float) -> torch.nn.Sequential:
             layers: list[torch.nn.Module] = []
@@ -379,11 +404,13 @@ def fit(data: Dataset, config: ImitationConfig, *, device: str = "cpu") -> tuple
             return torch.nn.Sequential(*layers, last).to(dev)
 
         robot, team = net(X.shape[-1], 0.0), net(T.shape[-1], NOBODY0)
-        log_kappa = torch.nn.Parameter(torch.tensor(math.log(KAPPA0), **f32))
+        log_kappa = torch.nn.Parameter(torch.tensor(math.log(KAPPA0), **f32), requires_grad=not regression)
         decay = [m.weight for model in (robot, team) for m in model if isinstance(m, torch.nn.Linear)]
         rest = [p for model in (robot, team) for name, p in model.named_parameters() if name.endswith("bias")]
         opt = torch.optim.Adam([{"params": decay, "weight_decay": config.weight_decay},
-                                {"params": [*rest, log_kappa], "weight_decay": 0.0}], lr=config.lr)
+                                {"params": rest + ([] if regression else [log_kappa]), "weight_decay": 0.0}],
+                               lr=config.lr)
+        criterion = "gain" if regression else "regret"
 
         def export() -> ImitationPolicy:
             weights = {"robot_mean": r_mean, "robot_std": r_std, "team_mean": t_mean, "team_std": t_std,
@@ -400,45 +427,56 @@ def fit(data: Dataset, config: ImitationConfig, *, device: str = "cpu") -> tuple
             return ImitationPolicy(weights, meta, "trained policy")
 
         check = data.subset(held) if held.any() else train_set
-        best, kept = export(), {"epoch": 0, "held_out_regret": evaluate(export(), check)["regret"]}
+        best, kept = export(), {"epoch": 0, f"held_out_{criterion}": evaluate(export(), check)[criterion]}
         for epoch in range(1, config.epochs + 1):
             opt.zero_grad()
-            kappa = torch.exp(log_kappa)
-            s = kappa * (robot(X).squeeze(-1) - G)
-            logits = torch.cat([s.masked_fill(~M, -1e9), kappa * team(T)], dim=1)
-            loss = -(Y * torch.log_softmax(logits, dim=1)).sum(dim=1).mean()
+            if regression:  # predicted relative scores: -(MLP(x) - finish_gap) and -MLP(t)
+                pred = torch.cat([G - robot(X).squeeze(-1), -team(T)], dim=1)
+                loss = ((pred - Y) ** 2).masked_fill(~valid, 0.0).sum() / valid.sum()
+            else:
+                kappa = torch.exp(log_kappa)
+                s = kappa * (robot(X).squeeze(-1) - G)
+                logits = torch.cat([s.masked_fill(~M, -1e9), kappa * team(T)], dim=1)
+                loss = -(Y * torch.log_softmax(logits, dim=1)).sum(dim=1).mean()
             loss.backward()
             opt.step()
             if epoch % 10 == 0 or epoch == config.epochs:
                 candidate = export()
-                regret = evaluate(candidate, check)["regret"]
-                if regret < kept["held_out_regret"] or not held.any():
-                    best, kept = candidate, {"epoch": epoch, "held_out_regret": regret}
+                value = evaluate(candidate, check)[criterion]
+                if value < kept[f"held_out_{criterion}"] or not held.any():
+                    best, kept = candidate, {"epoch": epoch, f"held_out_{criterion}": value}
     finally:
         torch.set_num_threads(threads)
     kept.update(held_out_missions=int(len(np.unique(data.mission[held]))), kappa=best.kappa)
     return best, kept
 
 
-def choices(policy: ImitationPolicy, data: Dataset) -> np.ndarray:
-    """(N,) the candidate ``policy`` picks in each decision (index into the scores; C: nobody)."""
-    C = data.mask.shape[1]
-    out = np.empty(len(data.scores), np.int64)
-    r_mean, r_std = policy._robot_norm
-    t_mean, t_std = policy._team_norm
+def candidate_scores(policy: ImitationPolicy, data: Dataset) -> np.ndarray:
+    """(N, C + 1) ``policy``'s scores of each decision's candidates ("nobody" at C; -inf where padded). With the
+    regression loss, ``-scores / policy.kappa`` are the predicted relative scores (:meth:`Dataset.relative`)."""
     from policies.imitation import mlp
 
+    r_mean, r_std = policy._robot_norm
+    t_mean, t_std = policy._team_norm
     s = policy.kappa * (mlp((data.robots - r_mean) / r_std, policy._robot)[..., 0] - data.gap)
-    s = np.where(data.mask, s, -np.inf)
-    nobody = policy.kappa * mlp((data.team - t_mean) / t_std, policy._team)[:, 0]
-    best = np.argmax(s, axis=1)
-    out[:] = np.where(s[np.arange(len(s)), best] > nobody, best, C)
-    return out
+    nobody = policy.kappa * mlp((data.team - t_mean) / t_std, policy._team)[:, :1]
+    return np.concatenate([np.where(data.mask, s, -np.inf), nobody], axis=1)
+
+
+def choices(policy: ImitationPolicy, data: Dataset) -> np.ndarray:
+    """(N,) the candidate ``policy`` picks in each decision (index into the scores; C: nobody): the best-scored
+    robot, or nobody when it scores at least as high (the policy's bids)."""
+    scores = candidate_scores(policy, data)
+    C = data.mask.shape[1]
+    best = np.argmax(scores[:, :C], axis=1)
+    return np.where(scores[np.arange(len(scores)), best] > scores[:, C], best, C)
 
 
 def evaluate(policy: ImitationPolicy, data: Dataset) -> dict[str, float]:
-    """Agreement with the expert's choice and mean regret (the expert's score of the choice over its score of its
-    own pick, - 1, at least 0: module docstring) of the policy and of the base policy (min-max's choice)."""
+    """Agreement with the expert's choice, mean regret (the expert's score of the choice over its score of its
+    own pick, - 1, at least 0: module docstring) of the policy and of the base policy (min-max's choice), and the
+    policy's ``gain``: the mean of the expert's score of its choice over its score of the base policy's, - 1
+    (negative: better than the base policy; 0 for the base policy itself)."""
     pick = choices(policy, data)
     rows = np.arange(len(pick))
     expert, base = data.expert, data.base
@@ -448,7 +486,8 @@ def evaluate(policy: ImitationPolicy, data: Dataset) -> dict[str, float]:
         return float(np.maximum(data.scores[rows, p] / ref - 1, 0.0).mean())
 
     return {"decisions": float(len(pick)), "agreement": float((pick == expert).mean()),
-            "regret": regret(pick), "base_agreement": float((base == expert).mean()), "base_regret": regret(base)}
+            "regret": regret(pick), "base_agreement": float((base == expert).mean()), "base_regret": regret(base),
+            "gain": float((data.scores[rows, pick] / data.scores[rows, base] - 1.0).mean())}
 
 
 def save(policy: ImitationPolicy, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
@@ -523,7 +562,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, default=d.epochs)
     p.add_argument("--lr", type=float, default=d.lr)
     p.add_argument("--weight-decay", type=float, default=d.weight_decay)
-    p.add_argument("--temperature", type=float, default=d.temperature)
+    p.add_argument("--loss", default=d.loss, choices=LOSSES, help="regression | choice (the module docstring)")
+    p.add_argument("--temperature", type=float, default=d.temperature, help="the choice loss's target softness")
     p.add_argument("--seed", type=int, default=d.seed, help="torch's seed")
     p.add_argument("--executor", default="serial", help="serial | process | ray (data generation)")
     p.add_argument("--workers", type=int, default=None)
@@ -535,7 +575,8 @@ def main(argv: list[str] | None = None) -> int:
                                  planner_latency_s=a.planner_latency, K=a.K, min_gain_z=a.min_gain_z, bc_missions=a.bc_missions,
                                  dagger_missions=a.dagger_missions, dagger_rounds=a.dagger_rounds,
                                  seed_base=a.seed_base, hidden=tuple(a.hidden), epochs=a.epochs, lr=a.lr,
-                                 weight_decay=a.weight_decay, temperature=a.temperature, seed=a.seed)
+                                 weight_decay=a.weight_decay, loss=a.loss, temperature=a.temperature,
+                                 seed=a.seed)
         if not a.out.endswith(".json"):
             raise ValueError(f"out: expected a .json path (the .npz is written beside it), got {a.out!r}")
         device = a.device
