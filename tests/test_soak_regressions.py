@@ -7,6 +7,8 @@
 5. a moot background plan (team done before it arrived) dropped the next disturbance from the counts;
 6. a failure after the last completion logged the end before it (the clock ran back);
 7. the tick reference injected a disturbance due in the tick in which the robots finished (the core ends first).
+8. the tick reference retried a postponed disturbance at the very instant of a local repair (the core: one tick
+   later at the latest).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from glocal_env.config import MissionConfig
 from glocal_env.disturbances import DisturbanceSpec
 from glocal_env.mission import Mission
 from policies import make_policy, run_episode
-from scenarios.scenario import generate_scenario
+from scenarios.scenario import Scenario, generate_scenario
 from tests.tick_reference import run_reference
 
 
@@ -163,10 +165,33 @@ def test_the_tick_reference_ends_before_a_disturbance_due_in_the_robots_last_tic
 
 
 # the soak's reproductions (new tasks, 40-tick-late broadcasts, a 2.5 s tick): the reference completed the new task
-# the core, rightly, never released
-@pytest.mark.parametrize("seed", [438086708576, 438086750808])
+# the core, rightly, never released; (new task repaired locally, a postponed rate-timed partial failure) the reference
+# struck the partial failure at the repair's instant, the core one tick later
+@pytest.mark.parametrize("seed", [438086708576, 438086750808, 30064862513])
 def test_soak_reproductions_agree_with_the_tick_reference(seed):
     from tests import soak
 
     c = soak.case(seed)
     assert soak.check_mission(c.kwargs, c.bidder, c.negotiate, c.seed, reference=True) == []
+
+
+def test_the_tick_reference_retries_a_postponed_disturbance_one_tick_after_a_local_repair():
+    # robot 0 alone holds capability 1 (every initial task's), so a partial failure finds no victim and is postponed;
+    # a new task of capability 0 goes to robot 0 at 99 s (a local repair), which makes robot 0 a victim: the core
+    # retries the postponed occurrence at the repair's time + one tick, and so must the reference (it struck at 99 s)
+    sc = Scenario(agent_start_m=np.array([[0.0, 0.0], [0.0, 100.0]]),
+                  agent_capabilities=np.array([[True, True], [True, False]]), agent_speed_mps=np.ones(2),
+                  task_position_m=np.array([[100.0, 0.0], [200.0, 0.0], [300.0, 0.0]]),
+                  task_duration_s=np.full(3, 10.0), task_required_capability=np.array([1, 1, 1]))
+    cfg = MissionConfig(scenario=sc, planner="greedy", n_failures=0, tick_s=1.0, reply_model="all",
+                        disturbances=[DisturbanceSpec("new_tasks", 1, window=(0.3, 0.3), params={"capabilities": (0,)}),
+                                      DisturbanceSpec("partial", 1, timing="rate", rate_per_s=1.0)])
+    m = _drive(Mission(cfg, 0), lambda m: np.where(m.pending.capable, 1.0, -1.0))
+    assert [(t, kind) for t, kind, _ in m.state.disturbances] == [(99.0, "new_tasks"), (100.0, "partial")]
+    assert any(kind == "skip_failure" for _, kind, _ in m.state.events)  # it was postponed
+    ref, counts = run_reference(cfg, 0, lambda r, views, state: np.where(r.capable, 1.0, -1.0))
+    assert [(t, kind) for t, kind, _ in ref.disturbances] == [(99.0, "new_tasks"), (100.0, "partial")]  # was 99, 99
+    assert [(j, a) for j, a, _ in ref.completions] == [(j, a) for j, a, _ in m.state.completions]
+    assert np.allclose([t for *_, t in ref.completions], [t for *_, t in m.state.completions], rtol=1e-12)
+    assert counts["makespan_s"] == pytest.approx(m.result().makespan_s, rel=1e-12)
+    assert counts["local_repairs"] == m.result().local_repairs == 2

@@ -4,8 +4,11 @@ Steps the clock one tick at a time, moves every robot by one tick's worth of tra
 and work (a stopped robot stands still until it resumes, mid-tick if need be), and
 checks at every tick for plan arrivals, the end and disturbances (retrying a postponed one
 every tick); a disturbance due in the tick in which the robots finished comes after their end
-and is not injected, as in the core. Motion and scheduling are written independently of
-:mod:`glocal_env.mission` / ``dynamics.advance``; the decision rules (eq. 5 and the
+and is not injected, as in the core. After a local repair the disturbances due at the same
+instant are looked at again at once, but a postponed one waits for the next tick (the core
+retries postponed occurrences at the repair's time + one tick at the latest). Motion and
+scheduling are written independently of :mod:`glocal_env.mission` /
+``dynamics.advance``; the decision rules (eq. 5 and the
 other timings, the disturbance draws and models' choices, reply visibility, winner,
 insertion and removal) are the shared ones, since they are what both must agree on.
 """
@@ -211,6 +214,7 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
     k = 0
     again = False  # a local repair just ended: look for another disturbance due at the same instant first
     while True:
+        repaired_now = again  # postponed occurrences wait for the next tick (the core: repair time + one tick)
         if not again:
             k += 1
             move(st, static, k * tick - st.time_s)
@@ -229,8 +233,10 @@ def run_reference(config: MissionConfig, seed: int, bid_fn: BidFn, *,
             sched.drop()
             break
         strike = None
-        # a postponed disturbance is retried at every tick: it is due now, and ties go in spec order (as the core's)
-        due = [(now if s in postponed else t, s) for s, t in enumerate(sched.due_s) if t is not None and t <= now + 1e-6]
+        # a postponed disturbance is retried at every tick: it is due now, and ties go in spec order (as the core's);
+        # right after a local repair only the occurrences genuinely due now are looked at again
+        due = [(now if s in postponed else t, s) for s, t in enumerate(sched.due_s)
+               if t is not None and t <= now + 1e-6 and not (repaired_now and s in postponed)]
         for _, s in sorted(due):
             j = sched.done[s]
             horizon = now - negotiation.knowledge_lag_s(cfg, int(sched.lost[s][j]))
