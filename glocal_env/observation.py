@@ -59,7 +59,7 @@ failures_to_come     full failures the mission's disturbance model still holds (
                      does), not of its draws
 ==================== =================================================================
 
-The last five (:data:`SYNC_FEATURES`, synchronized tasks, :mod:`glocal_env.sync`) were appended after
+The five :data:`SYNC_FEATURES` (synchronized tasks, :mod:`glocal_env.sync`) were appended after
 ``hazard``; all five are 0 in scenarios without synchronized tasks (nothing is computed for them).
 ``failures_to_come`` was appended after them.
 

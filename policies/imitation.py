@@ -10,7 +10,7 @@ auction (the best-finishing robot wins). Trained by
 imitation of ``rollout`` (behaviour cloning, then DAgger: :mod:`train.imitation`), ``-score / kappa``
 predicts each candidate's rollout makespan relative to the min-max auction's pick (the regression
 loss; with the choice loss the scores are the logits of a softmax over the round's candidates and
-"nobody"); at inference the highest score wins: robot ``i`` bids ``d / (1 + d)`` with ``d = s_i - s_nobody`` when
+"nobody"); at inference the highest score wins: robot ``i`` bids ``d / (1 + |d|)`` with ``d = s_i - s_nobody`` when
 ``d > 0`` (strictly increasing, in (0, 1)), every other robot declines. So the winner among the
 robots whose reply the initiator reads is the best-scored one, and the planner is called when
 "nobody" scores above all of them.

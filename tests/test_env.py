@@ -212,7 +212,8 @@ def test_failures_to_come_counts_down_the_models_full_failures(approach):
     from policies import make_policy
 
     col = FEATURES.index("failures_to_come")
-    config = MissionConfig(n_tasks=20, n_agents=5, n_failures=3, planner="greedy", disturbances=["partial:1"])
+    config = MissionConfig(n_tasks=20, n_agents=5, n_failures=2, planner="greedy",
+                           disturbances=["full:1:timing='rate',rate_per_s=1e-3", "partial:1"])
     policy = make_policy(approach)
     seen = set()
     for seed in range(6):

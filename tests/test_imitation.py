@@ -115,13 +115,16 @@ def test_regression_fits_the_experts_relative_scores():
     assert np.allclose(target[np.arange(len(target)), data.base], 0.0)
     start = np.concatenate([data.gap, np.ones((len(data.gap), 1))], axis=1)
 
-    def error(pred):
-        return float(np.mean((pred - target)[valid] ** 2))
+    def error(pred, cols):
+        return float(np.mean((pred - target)[:, cols][valid[:, cols]] ** 2))
 
     policy, kept = imitation.fit(data, config)
     scores = imitation.candidate_scores(policy, data)
     assert policy.kappa == pytest.approx(imitation.KAPPA0, rel=1e-6) and kept["epoch"] == config.epochs
-    assert error(-scores / policy.kappa) < 0.5 * error(start)
+    robots, nobody = slice(0, -1), slice(-1, None)
+    assert error(-scores / policy.kappa, robots) < 0.5 * error(start, robots)
+    assert error(-scores / policy.kappa, nobody) < 0.5 * error(start, nobody)
+    assert imitation.evaluate(policy, data)["gain"] < 0  # its picks beat the auction's on the labels it fit
     picks = imitation.choices(policy, data)
     assert np.array_equal(scores[np.arange(len(picks)), picks], scores.max(axis=1))
     assert imitation.evaluate(policy, data)["gain"] == pytest.approx(
@@ -200,6 +203,7 @@ def test_bad_checkpoint_files(copy, tmp_path):
     ({"robot_features": ("nope",)}, "robot_features: 'nope'"),
     ({"risk": "lognormal:sigma=-1"}, "sigma"),
     ({"lr": 0.0}, "lr: expected a finite number > 0"),
+    ({"loss": "mse"}, "loss: expected one of"),
 ])
 def test_bad_config(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -27,8 +27,10 @@ Loss (``loss``):
   nobody scorer's ``-MLP(t)``), by the mean squared error over every candidate; the policy picks the
   lowest prediction. Every candidate's K-future mean is a label, not only the expert's pick, so the noise
   of the expert's choice averages out. The weights kept are those with the lowest held-out mean ``q`` of
-  the policy's picks (``held_out_gain``; 0 for the base policy; an unbiased estimate on missions the model
-  did not train on).
+  the policy's picks (``held_out_gain``; 0 for the base policy), on missions the model did not train on
+  (the best of many checks, so a slightly optimistic figure). The expert's own pick is not used: its
+  significance rule (``min_gain_z``) only shapes which states behaviour cloning visits, and
+  ``temperature`` does not apply.
 - ``"choice"``: cross-entropy of the softmax over the candidates' scores against the expert's choice,
   optionally softened by ``temperature``: the target is then ``softmax(-(score - best) / (temperature *
   best))`` over the expert's mean makespans (``temperature = 0``: the expert's pick only). The weights
@@ -72,8 +74,9 @@ from policies.imitation import (
 TEAM_FEATURES: tuple[str, ...] = ("team_finish", "task_duration", "tasks_left_in_round", "live_capable_robots",
                                   "mission_progress", "failures_so_far", "time_elapsed", "replan_cost",
                                   "repair_makespan", "replan_makespan", "planner_ratio", "failures_to_come")
-#: The scores' initial scale (``kappa``, per unit of ``finish_gap``) and the "nobody" scorer's initial bias (in
-#: units of finish_gap: a full initial makespan): training starts from the min-max auction (:func:`fit`).
+#: The scores' initial scale (``kappa``, per unit of ``finish_gap``; fixed with the regression loss) and the "nobody"
+#: scorer's initial bias (in units of finish_gap: a full initial makespan; with the regression loss a predicted
+#: relative score of 1): training starts from the min-max auction (:func:`fit`).
 KAPPA0, NOBODY0 = 100.0, -1.0
 #: The training losses (module docstring).
 LOSSES = ("regression", "choice")
@@ -94,7 +97,8 @@ class ImitationConfig:
         risk: the risk model's spec (:func:`glocal_env.risk.as_risk`; default: its default parameters).
         planner_latency_s: the fixed re-plan cost [s] (= ticks at ``tick_s`` 1).
         K: the expert's futures per candidate.
-        min_gain_z: the expert's significance rule (:class:`~policies.rollout.RolloutPolicy`).
+        min_gain_z: the expert's significance rule (:class:`~policies.rollout.RolloutPolicy`; with the regression
+            loss it only decides the behaviour-cloning missions' moves).
         bc_missions, dagger_missions, dagger_rounds: missions of behaviour cloning, per DAgger round, rounds.
         seed_base: the first training mission seed.
         hidden: the scorers' hidden layer widths.
