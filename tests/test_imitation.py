@@ -259,3 +259,21 @@ def test_saved_decisions_carry_their_config_and_the_headroom_report_reads_it(tmp
     np.savez(bare, **{k: saved[k] for k in saved.files if k != "config_json"})
     assert headroom.main(["decisions", str(bare)]) == 2
     assert "no config_json" in capsys.readouterr().err
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 10), st.integers(0, 2**32 - 1))
+def test_derived_features_match_a_plain_python_reference(robots, seed):
+    """DERIVED_FEATURES, row by row: the gaps to the best capable robot in finish time after insertion, hazard and
+    makespan increase; all 0 for robots without the capability."""
+    from policies.imitation import DERIVED_FEATURES, robot_inputs
+
+    obs = _obs(np.random.default_rng(seed), robots)
+    got = robot_inputs(obs, [], range(len(DERIVED_FEATURES)))
+    col = {n: obs[:, FEATURES.index(n)] for n in ("own_finish", "insertion_cost", "hazard", "makespan_increase")}
+    values = {"finish_gap": [col["own_finish"][i] + col["insertion_cost"][i] for i in range(robots)],
+              "hazard_gap": list(col["hazard"]), "increase_gap": list(col["makespan_increase"])}
+    capable = [i for i in range(robots) if obs[i, FEATURES.index("has_capability")] > 0.5]
+    for i in range(robots):
+        want = [values[n][i] - min(values[n][j] for j in capable) if i in capable else 0.0 for n in DERIVED_FEATURES]
+        np.testing.assert_allclose(got[i], want, rtol=1e-12, atol=1e-12)
