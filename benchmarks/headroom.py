@@ -6,7 +6,8 @@
     python benchmarks/headroom.py speed [--missions 10]
     python benchmarks/headroom.py decisions imitation_data.npz
 
-``run``: a :mod:`train.experiment` grid (greedy planner, a fixed re-plan cost of 10000 s, 10 robots,
+``run``: a :mod:`train.experiment` grid (greedy planner, a fixed re-plan cost of ``--planner-latency`` seconds,
+default 10000 s (the training's), 10 robots,
 n_tasks x failures cells, ``--reps`` paired repetitions on the study's mission seeds
 (:func:`train.experiment.mission_seed`, base seed ``--seed``), refused if one is a training seed of
 the shipped ``learned-risk`` checkpoint) played by each approach of ``--approaches``:
@@ -166,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
         mission["risk"] = MODELS[args.model]
     config = ExperimentConfig(approaches=approaches, n_tasks=tuple(args.tasks), n_agents=(10,),
                               failures=tuple(args.failures), reps=args.reps, seed=args.seed, planners=("greedy",),
-                              planner_latencies_s=(10000.0,), mission=mission)
+                              planner_latencies_s=(args.planner_latency,), mission=mission)
     train_seeds = training_seed_range()
     clash = [mission_seed(args.seed, n, 10, rep) for n in config.n_tasks for rep in range(args.reps)
              if mission_seed(args.seed, n, 10, rep) in train_seeds]
@@ -324,6 +325,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="when the failures strike: eq5 (re-drawn from each repair's plan) or initial (eq. 5's "
                         "window on the initial plan, fixed from the start)")
     r.add_argument("--approaches", nargs="+", default=list(APPROACHES))
+    r.add_argument("--planner-latency", type=float, default=10000.0,
+                   help="the fixed re-plan cost [s] (default: learned-risk's training value)")
     r.add_argument("--tasks", type=int, nargs="+", default=[50, 100, 150])
     r.add_argument("--failures", type=int, nargs="+", default=[1, 2, 3])
     r.add_argument("--reps", type=int, default=30)
