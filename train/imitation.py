@@ -491,7 +491,7 @@ def evaluate(policy: ImitationPolicy, data: Dataset) -> dict[str, float]:
 
     return {"decisions": float(len(pick)), "agreement": float((pick == expert).mean()),
             "regret": regret(pick), "base_agreement": float((base == expert).mean()), "base_regret": regret(base),
-            "gain": float((data.scores[rows, pick] / data.scores[rows, base] - 1.0).mean())}
+            "gain": float(data.relative()[rows, pick].mean())}
 
 
 def save(policy: ImitationPolicy, path: str | Path, extra: dict[str, Any] | None = None) -> Path:
