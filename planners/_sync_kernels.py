@@ -15,7 +15,7 @@ the tests follows.
 
 Deadlock: when robot A serves s1 before s2 and robot B s2 before s1 (or a longer cycle), no
 robot can advance; the kernels then report the plan as not completed (finish ``inf`` for the
-robots that are stuck), the caller names the cycle (:func:`planners.sync.deadlock_cycle`).
+robots that are stuck), the caller names the cycle (:func:`planners.problem.deadlock_cycle`).
 
 The kernels trust their indices (the planners build plans from routes that
 :func:`planners.problem.check_routes` accepted); :func:`sync_times` checks the plan's shape.

@@ -26,7 +26,8 @@ order; by default the scenario's ``task_robots_required``); a plan holds a task 
 ``k`` robots in exactly ``k`` routes, at most once in each. When some pending task needs two
 or more, finish times follow the synchronized schedule of :mod:`planners.sync` (a task starts
 when its last robot arrives) and a plan whose orders deadlock is rejected with
-:class:`planners.sync.DeadlockError`; otherwise the kernels above time plans as before.
+:class:`DeadlockError` (:func:`deadlock_cycle` finds the cycle); otherwise the kernels above time
+plans as before.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from planners import _kernels
+from scenarios._graph import find_cycle
 from scenarios.scenario import Scenario
 
 
@@ -290,7 +292,7 @@ class PlanningState:
 
     def finish_times(self, routes: list[np.ndarray] | tuple[np.ndarray, ...]) -> np.ndarray:
         """(m,) finish time [s] of each robot following ``routes`` (global ids); failed robots: 0.
-        With synchronized tasks: the schedule of :mod:`planners.sync` (a deadlock raises its ``DeadlockError``)."""
+        With synchronized tasks: the schedule of :mod:`planners.sync` (a deadlock raises :class:`DeadlockError`)."""
         flat, lengths = self.to_flat(routes)
         arr = self.arrays
         if self.has_sync:
@@ -336,7 +338,7 @@ def _pending_groups(sc: Scenario, ids: np.ndarray) -> list[list[int]]:
 def check_routes(state: PlanningState, routes: Any, *, deadlocks: bool = True) -> None:
     """Raise ValueError unless ``routes`` does each pending task with as many capable live robots as it needs
     (each route at most once; precedence pairs in one route, in order). With synchronized tasks and
-    ``deadlocks``, orders that deadlock raise :class:`planners.sync.DeadlockError` naming the cycle."""
+    ``deadlocks``, orders that deadlock raise :class:`DeadlockError` naming the cycle."""
     sc = state.scenario
     if len(routes) != sc.n_agents:
         raise ValueError(f"routes: expected {sc.n_agents} routes, got {len(routes)}")
@@ -370,12 +372,44 @@ def check_routes(state: PlanningState, routes: Any, *, deadlocks: bool = True) -
                 if order[i] > order[j]:
                     raise ValueError(f"routes[{seen[i]}]: precedence ({i}, {j}): task {j} comes before task {i}")
     if deadlocks and state.has_sync:
-        from planners.sync import DeadlockError, deadlock_cycle, deadlock_message
-
         cycle = deadlock_cycle(routes)
         if cycle is not None:
             raise DeadlockError(f"routes: the orders deadlock: {deadlock_message(cycle)}",
                                 tuple(t for t, _ in cycle))
+
+
+class DeadlockError(ValueError):
+    """A plan whose orders deadlock; ``cycle`` holds the global ids of the synchronized tasks of one cycle."""
+
+    def __init__(self, message: str, cycle: tuple[int, ...]) -> None:
+        super().__init__(message)
+        self.cycle = cycle
+
+
+def deadlock_cycle(routes: Any) -> list[tuple[int, int]] | None:
+    """One deadlock cycle of ``routes`` as ``[(task, robot), ...]``: ``robot`` serves ``task`` before the next
+    entry's task (cyclically), so each task waits for the next; ``None`` when the orders cannot deadlock.
+
+    Only tasks in two or more routes can close a cycle (a task of one route just passes its robot on), so the
+    graph has an edge ``s -> u`` labelled ``a`` when robot ``a`` serves shared task ``s`` and then, next among
+    its shared tasks, ``u``; a plan deadlocks exactly when that graph has a cycle."""
+    routes = [[int(t) for t in np.asarray(r, dtype=np.int64).reshape(-1)] for r in routes]
+    count: dict[int, int] = {}
+    for r in routes:
+        for t in r:
+            count[t] = count.get(t, 0) + 1
+    succ: dict[int, list[tuple[int, int]]] = {}
+    for a, r in enumerate(routes):
+        shared = [t for t in r if count[t] > 1]
+        for s, u in zip(shared, shared[1:]):
+            succ.setdefault(s, []).append((u, a))
+    return find_cycle(succ)
+
+
+def deadlock_message(cycle: list[tuple[int, int]]) -> str:
+    """``"robot 0 serves task 3 before task 5, robot 1 serves task 5 before task 3"``."""
+    parts = [f"robot {a} serves task {t} before task {cycle[(i + 1) % len(cycle)][0]}" for i, (t, a) in enumerate(cycle)]
+    return ", ".join(parts)
 
 
 def _check_sync_slots(state: PlanningState, routes: Any) -> dict[int, int]:

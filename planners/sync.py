@@ -25,22 +25,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from scenarios._graph import find_cycle
-
-if TYPE_CHECKING:
-    from planners.problem import PlanningState
-
-
-class DeadlockError(ValueError):
-    """A plan whose orders deadlock; ``cycle`` holds the global ids of the synchronized tasks of one cycle."""
-
-    def __init__(self, message: str, cycle: tuple[int, ...]) -> None:
-        super().__init__(message)
-        self.cycle = cycle
+from planners.problem import (
+    DeadlockError,
+    PlanningState,
+    check_routes,
+    deadlock_cycle,
+    objective_of,
+)
 
 
 @dataclass(frozen=True)
@@ -73,7 +68,6 @@ def sync_schedule(state: PlanningState, routes: Any, *, check: bool = True) -> S
     ``check``: validate the routes first (:func:`~planners.problem.check_routes`, a ``ValueError`` naming the
     route and task; a deadlock is reported in the result, not raised)."""
     from planners import _sync_kernels
-    from planners.problem import check_routes, objective_of
 
     routes = [np.asarray(r, dtype=np.int64).reshape(-1) for r in routes]
     if check:
@@ -93,26 +87,6 @@ def sync_schedule(state: PlanningState, routes: Any, *, check: bool = True) -> S
         return SyncSchedule(start, finish, wait, True, cycle, math.inf, math.inf)
     return SyncSchedule(start, finish, wait, False, cycle, float(finish[state.agent_alive].max()),
                         objective_of(state, finish))
-
-
-def deadlock_cycle(routes: Any) -> list[tuple[int, int]] | None:
-    """One deadlock cycle of ``routes`` as ``[(task, robot), ...]``: ``robot`` serves ``task`` before the next
-    entry's task (cyclically), so each task waits for the next; ``None`` when the orders cannot deadlock.
-
-    Only tasks in two or more routes can close a cycle (a task of one route just passes its robot on), so the
-    graph has an edge ``s -> u`` labelled ``a`` when robot ``a`` serves shared task ``s`` and then, next among
-    its shared tasks, ``u``; a plan deadlocks exactly when that graph has a cycle."""
-    routes = [[int(t) for t in np.asarray(r, dtype=np.int64).reshape(-1)] for r in routes]
-    count: dict[int, int] = {}
-    for r in routes:
-        for t in r:
-            count[t] = count.get(t, 0) + 1
-    succ: dict[int, list[tuple[int, int]]] = {}
-    for a, r in enumerate(routes):
-        shared = [t for t in r if count[t] > 1]
-        for s, u in zip(shared, shared[1:]):
-            succ.setdefault(s, []).append((u, a))
-    return find_cycle(succ)
 
 
 def planner_problem(state: PlanningState, near: np.ndarray | None = None) -> tuple:
@@ -157,12 +131,6 @@ def scratch(state: PlanningState) -> tuple:
 
     m, p = state.scenario.n_agents, state.n_pending
     return (np.zeros(p), np.zeros(m), np.zeros(m), _sync_kernels.workspace(m, p), np.zeros((2, p), np.int64))
-
-
-def deadlock_message(cycle: list[tuple[int, int]]) -> str:
-    """``"robot 0 serves task 3 before task 5, robot 1 serves task 5 before task 3"``."""
-    parts = [f"robot {a} serves task {t} before task {cycle[(i + 1) % len(cycle)][0]}" for i, (t, a) in enumerate(cycle)]
-    return ", ".join(parts)
 
 
 __all__ = ["DeadlockError", "SyncSchedule", "deadlock_cycle", "sync_schedule"]

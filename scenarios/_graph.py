@@ -1,7 +1,7 @@
 """A small graph helper shared by the scenario checks and the planners (private: no public API).
 
 :func:`find_cycle` is the one cycle search behind :class:`scenarios.scenario.Scenario`'s precedence check
-(``precedence: cycle a -> b -> ...``) and :func:`planners.sync.deadlock_cycle`.
+(``precedence: cycle a -> b -> ...``) and :func:`planners.problem.deadlock_cycle`.
 """
 
 from __future__ import annotations
