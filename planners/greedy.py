@@ -26,8 +26,9 @@ constructions run and the better plan by ``(J, sum of finish times)`` is returne
 - *insertion* (:func:`planners._sync_kernels.recreate`): synchronized tasks first (most robots
   first), then the others farthest first (distance from the nearest allowed robot); each slot
   of a task goes, one after another, where the whole plan costs least among the route ends and
-  the places next to one of its 16 nearest tasks (granular, as the memetic's moves), every
-  candidate timed by the synchronized schedule (a deadlocking candidate is never taken).
+  the places next to one of its :data:`NEIGHBORS` nearest tasks (:func:`candidate_lists`:
+  granular, as the memetic's moves), every candidate timed by the synchronized schedule (a
+  deadlocking candidate is never taken).
 
 ``work`` then counts (task, robot) arrivals plus insertion candidates evaluated.
 """
@@ -41,6 +42,7 @@ import numpy as np
 from numba import njit
 
 from planners import _kernels
+from planners._memetic_kernels import nearest_tasks
 from planners.problem import (
     Plan,
     PlanningState,
@@ -49,6 +51,17 @@ from planners.problem import (
     make_plan,
     tiny_state,
 )
+
+NEIGHBORS = 16  # granular neighbourhoods: a task goes next to one of its k nearest tasks only
+
+
+def candidate_lists(dist_tt: np.ndarray, k: int = NEIGHBORS) -> np.ndarray:
+    """(p, min(k, p - 1)) int64: each task's k nearest other tasks, ordered by (distance, index)."""
+    p = dist_tt.shape[0]
+    k = min(k, p - 1)
+    if k <= 0:
+        return np.zeros((p, 0), dtype=np.int64)
+    return nearest_tasks(np.ascontiguousarray(dist_tt), k)
 
 
 @njit(cache=True)
@@ -306,7 +319,6 @@ def greedy_sync_routes(state: PlanningState) -> tuple[np.ndarray, np.ndarray, in
     """(routes (m, p) local indices, lens (m,), work) of the construction for a state with synchronized tasks:
     the better (by ``(J, sum of finish times)``) of the append plan and the insertion plan (module docstring)."""
     from planners import _sync_kernels, sync
-    from planners.memetic import candidate_lists
 
     p = state.n_pending
     pb = sync.planner_problem(state, sync.near_matrix(candidate_lists(state.arrays.dist_tt)))

@@ -16,9 +16,10 @@ The planner users should pick. Design:
   *swap* of two tasks (each re-inserted at its cheapest position), else an exhaustive
   relocate from the longest route, until no robot has an improving move; the routes those
   moves touched are then re-optimised internally and the search goes on. Inter-route moves
-  are **granular** (HGS-CVRP style): a task only goes next to one of its :data:`NEIGHBORS`
-  nearest tasks (:func:`candidate_lists`) or into an empty robot, and only swaps with one
-  of them, so a pass costs O(n k) instead of O(n^2). A move is accepted when it
+  are **granular** (HGS-CVRP style): a task only goes next to one of its
+  :data:`~planners.greedy.NEIGHBORS` nearest tasks (:func:`~planners.greedy.candidate_lists`)
+  or into an empty robot, and only swaps with one of them, so a pass costs O(n k) instead of
+  O(n^2). A move is accepted when it
   lowers the larger finish time of the routes it touches, or keeps it and lowers their
   sum, checked on exact finish times: the makespan never rises. A pair of routes whose
   search found no move is not searched again until one of the two changes (same moves, less work).
@@ -79,25 +80,15 @@ from functools import cache
 import numpy as np
 
 from planners import _memetic_kernels as mk
-from planners.greedy import greedy_flat
+from planners.greedy import candidate_lists, greedy_flat, greedy_sync_routes
 from planners.problem import Plan, PlanningState, ProblemArrays, make_plan, tiny_state
 
 DEFAULT_POPULATION = 10
 DEFAULT_GENERATIONS = 100
 MAX_MUTATIONS = 3
-NEIGHBORS = 16  # granular neighbourhoods: inter-route moves put a task next to one of its k nearest tasks
 LS_CHUNK_WORK = 200_000  # with a time limit, the local search returns to check the clock after this much work
 _UNLIMITED_GENERATIONS = 10**9
 _UNLIMITED_WORK = 2**62
-
-
-def candidate_lists(dist_tt: np.ndarray, k: int = NEIGHBORS) -> np.ndarray:
-    """(p, min(k, p - 1)) int64: each task's k nearest other tasks, ordered by (distance, index)."""
-    p = dist_tt.shape[0]
-    k = min(k, p - 1)
-    if k <= 0:
-        return np.zeros((p, 0), dtype=np.int64)
-    return mk.nearest_tasks(np.ascontiguousarray(dist_tt), k)
 
 
 def makespan_lower_bound(arr: ProblemArrays) -> float:
@@ -255,7 +246,6 @@ def _search_sync(state: PlanningState, rng: np.random.Generator, *, population: 
     """:func:`_search` for states with synchronized tasks (module docstring); same return values."""
     from planners import _sync_kernels as sk
     from planners import sync
-    from planners.greedy import greedy_sync_routes
 
     t0 = time.perf_counter()
     deadline = None if time_limit_s is None else t0 + float(time_limit_s)
