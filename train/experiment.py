@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from glocal_env.state import MissionResult
+from train.tables import write_csv
 
 KEY = ("approach", "planner", "planner_latency_s", "disturbance", "n_tasks", "n_agents", "failures", "rep")
 """Columns identifying one mission of the grid (resume key; rows are sorted by it)."""
@@ -677,16 +678,6 @@ class Report:
     files: list[Path]
     regime_claims: list[Row] = field(default_factory=list)
     regime_break_even: list[Row] = field(default_factory=list)
-
-
-def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> Path:
-    """Write dict rows (same keys) as a CSV with a header; floats at full precision."""
-    with Path(path).open("w", newline="", encoding="utf-8") as f:
-        if rows:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
-            w.writeheader()
-            w.writerows(rows)
-    return Path(path)
 
 
 def write_outputs(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence[str],

@@ -43,6 +43,7 @@ from scipy import stats as sps
 
 from train import stats
 from train.stats import Row
+from train.tables import write_csv
 
 ALPHA = 0.05
 BOOTSTRAP_SEED = 20260101
@@ -232,8 +233,6 @@ def write_regime(out_dir: Path | str, rows: Sequence[Row], approaches: Sequence[
                  reference: str = stats.REFERENCE, **kw) -> tuple[list[Row], list[Row], list[Path]]:
     """Write ``regime.csv``, ``regime_break_even.csv``, ``regime_claims.csv``, ``regime.png``; returns
     (claim rows, break-even rows, files)."""
-    from train.experiment import write_csv
-
     out = Path(out_dir)
     table, breaks, claims = regime(rows, approaches, reference, **kw)
     files = [write_csv(out / "regime.csv", table), write_csv(out / "regime_break_even.csv", breaks),

@@ -264,7 +264,8 @@ def run_train_rllib(args: argparse.Namespace) -> int:
 
 def run_evaluate(args: argparse.Namespace) -> int:
     from train import stats
-    from train.experiment import ExperimentConfig, run_experiment, write_csv, write_outputs
+    from train.experiment import ExperimentConfig, run_experiment, write_outputs
+    from train.tables import write_csv
 
     baselines = tuple(args.baselines)
     approaches = baselines + (str(args.policy),)

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from train.stats import CELL, signed_rank_p
+from train.tables import write_csv
 
 BASELINES = ("planner-only", "glocal", "minmax-auction")
 REFERENCE = "planner-only"
@@ -248,8 +249,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not sep or not name or not directory:
             p.error(f"--arm: expected NAME=DIR, got {item!r}")
         arms.append((name, Path(directory)))
-    from train.experiment import write_csv
-
     rows = load_arms(arms)
     comparison = compare(rows)
     scores = targets(comparison)

@@ -270,7 +270,8 @@ def evaluate(policies: dict[str, str | Path], task: str, out_dir: str | Path, *,
     each baseline, also written to ``out_dir/evaluate.csv``; ``out_dir/summary.csv`` holds :func:`summary`."""
     from policies.torch_actor import load
     from train import stats
-    from train.experiment import ExperimentConfig, run_experiment, write_csv
+    from train.experiment import ExperimentConfig, run_experiment
+    from train.tables import write_csv
 
     spec = TASKS[task]
     names = tuple(policies)
