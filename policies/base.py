@@ -13,22 +13,12 @@ bids in the env's action format. Features are looked up by name in
 
 from __future__ import annotations
 
-import functools
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
-from types import ModuleType
 
 import numpy as np
 
 DECLINE = np.float32(-1.0)  # the bid of a robot that does not want (or cannot take) the task
-
-
-@functools.cache
-def bid_kernels() -> ModuleType:
-    """:mod:`policies._bid_kernels` (numba), imported on first use so that the CLI's start-up does not import numba."""
-    from policies import _bid_kernels
-
-    return _bid_kernels
 
 
 def feature_index(name: str) -> int:

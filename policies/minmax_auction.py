@@ -16,18 +16,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from policies.base import BidPolicy, bid_kernels, feature_index
+from policies.base import BidPolicy, feature_index
 
 
 class MinMaxAuctionPolicy(BidPolicy):
     """Capable robots bid ``1 / (1 + own_finish + insertion_cost)``; others -1."""
 
     def __init__(self) -> None:
+        from policies import _bid_kernels  # numba: imported by a policy, not by the CLI's start-up
+
         self._capable = feature_index("has_capability")
         self._finish = feature_index("own_finish")
         self._insertion = feature_index("insertion_cost")
+        self._kernel = _bid_kernels.minmax
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
-        return bid_kernels().minmax(np.ascontiguousarray(obs, np.float64), self._capable, self._finish,
-                                    self._insertion)
+        return self._kernel(np.ascontiguousarray(obs, np.float64), self._capable, self._finish, self._insertion)
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from policies.base import BidPolicy, bid_kernels, feature_index
+from policies.base import BidPolicy, feature_index
 
 
 class WillingnessPolicy(BidPolicy):
@@ -40,16 +40,18 @@ class WillingnessPolicy(BidPolicy):
     """
 
     def __init__(self, willingness: float = 0.0) -> None:
+        from policies import _bid_kernels  # numba: imported by a policy, not by the CLI's start-up
+
         w = float(willingness)
         if not np.isfinite(w):
             raise ValueError(f"willingness: expected a finite number, got {willingness!r}")
         self.willingness = float(np.clip(w, -1.0, 1.0))
         self._capable = feature_index("has_capability")
         self._distance = feature_index("distance")
+        self._kernel = _bid_kernels.willingness
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
-        return bid_kernels().willingness(np.ascontiguousarray(obs, np.float64), self._capable, self._distance,
-                                         self.willingness)
+        return self._kernel(np.ascontiguousarray(obs, np.float64), self._capable, self._distance, self.willingness)
 
     def __repr__(self) -> str:
         return f"WillingnessPolicy(willingness={self.willingness})"
