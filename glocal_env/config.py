@@ -56,6 +56,8 @@ from typing import Any
 
 import numpy as np
 
+from glocal_env.disturbances import DisturbanceSpec, as_specs, check_spec
+from glocal_env.risk import RiskModel, as_risk
 from planners import REPORTS_WORK, PlannerConfig, as_config
 from scenarios.scenario import Scenario, generate_scenario
 
@@ -217,8 +219,6 @@ class MissionConfig:
         _check_int("n_tasks", self.n_tasks, 0)
         _check_int("n_agents", self.n_agents, 1)
         _check_int("n_capabilities", self.n_capabilities, 1)
-        from glocal_env.disturbances import as_specs
-
         put("disturbances", as_specs(self.disturbances))
         defaulted = self.n_failures is None
         if defaulted:
@@ -287,8 +287,6 @@ class MissionConfig:
             _check_float("reward_scale_s", self.reward_scale_s, 0.0, strict=True)
         if self.replan not in REPLAN_MODES:
             raise ValueError(f"replan: expected one of {REPLAN_MODES}, got {self.replan!r}")
-        from glocal_env.risk import as_risk
-
         put("risk", as_risk(self.risk))
         sf = self.sync_fraction
         if isinstance(sf, bool) or not isinstance(sf, (int, float, np.integer, np.floating)) or not 0 <= sf <= 1:
@@ -312,8 +310,6 @@ class MissionConfig:
                              f"computed at arrival); got latency_model={self.latency_model!r}")
         if self.scenario is None:
             self._check_generated()
-        from glocal_env.disturbances import check_spec
-
         for i, spec in enumerate(self.disturbances):
             try:
                 check_spec(spec, self)
@@ -347,9 +343,7 @@ class MissionConfig:
                                  f"more than the {most} that {n} tasks allow")
             raise ValueError(f"precedence_pairs: expected 0..{most} pairs for n_tasks={n}, got {pairs}")
 
-    def _shorthand(self) -> Any:
-        from glocal_env.disturbances import DisturbanceSpec
-
+    def _shorthand(self) -> DisturbanceSpec | None:
         return DisturbanceSpec("full", self.n_failures, timing=self.failure_timing) if self.n_failures else None
 
     @property
@@ -359,14 +353,12 @@ class MissionConfig:
         return ((short,) if short is not None else ()) + tuple(self.disturbances)
 
     @property
-    def risk_model(self) -> Any:
+    def risk_model(self) -> RiskModel | None:
         """The :class:`~glocal_env.risk.RiskModel` of the mission: ``risk``, else the default model when a spec asks
         for hazards (``victim="hazard"`` or ``timing="hazard"``), else ``None`` (off)."""
         if self.risk is not None:
             return self.risk
         if any(s.victim == "hazard" or s.timing == "hazard" for s in self.disturbance_specs):
-            from glocal_env.risk import RiskModel
-
             return RiskModel()
         return None
 

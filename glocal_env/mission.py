@@ -72,7 +72,6 @@ from __future__ import annotations
 import math
 from collections import OrderedDict
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -80,12 +79,11 @@ from glocal_env import background, decision, dynamics, negotiation
 from glocal_env.config import MissionConfig
 from glocal_env.disturbances import Schedule, World, next_time_s
 from glocal_env.latency import FixedLatency, latency_model
+from glocal_env.pool import ScenarioPool, build_initial_plan
+from glocal_env.risk import RiskState
 from glocal_env.state import MissionResult, MissionState, Round, RoundOutcome
 from planners import Plan, PlannerConfig, PlanningState, plan
 from scenarios.scenario import Scenario, generate_scenario, scenario_digest
-
-if TYPE_CHECKING:
-    from glocal_env.pool import ScenarioPool
 
 _CACHE_SIZE = 16
 _PLAN_CACHE: OrderedDict[tuple, tuple[dynamics.Static, Plan]] = OrderedDict()
@@ -93,7 +91,8 @@ _PLAN_CACHE: OrderedDict[tuple, tuple[dynamics.Static, Plan]] = OrderedDict()
 
 def initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int,
                  n_released: int | None = None, digest: str | None = None) -> tuple[dynamics.Static, Plan]:
-    """(per-scenario constants, initial plan), cached in-process by content, planner config and seed.
+    """(per-scenario constants, initial plan) (:func:`~glocal_env.pool.build_initial_plan`), cached in-process by
+    content, planner config and seed.
 
     ``n_released``: plan only tasks ``0 .. n_released - 1`` (the rest are new tasks not yet arrived).
     ``digest``: the scenario's :func:`scenario_digest` if at hand.
@@ -109,16 +108,6 @@ def initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int,
     while len(_PLAN_CACHE) > _CACHE_SIZE:
         _PLAN_CACHE.popitem(last=False)
     return value
-
-
-def build_initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int,
-                       n_released: int) -> tuple[dynamics.Static, Plan]:
-    """:func:`initial_plan` without the cache."""
-    state = PlanningState.initial(scenario)
-    first = state if n_released == scenario.n_tasks else PlanningState(
-        scenario, np.arange(n_released), scenario.agent_start_m, np.zeros(scenario.n_agents),
-        np.ones(scenario.n_agents, bool))
-    return dynamics.Static.build(scenario, state), plan(first, planner, seed=int(seed))
 
 
 _REPLAN_CACHE: OrderedDict[tuple, Plan] = OrderedDict()
@@ -752,6 +741,11 @@ class Mission:
     def failures_not_injected(self) -> int:
         """Drawn full failures not injected before the end (so far)."""
         return self._schedule.not_injected.get("full", 0)
+
+    @property
+    def risk(self) -> RiskState | None:
+        """The mission's hazards (:class:`~glocal_env.risk.RiskState`); ``None`` without a risk model."""
+        return self._schedule.risk
 
     @property
     def failures_to_come(self) -> int:

@@ -128,7 +128,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit
 
-from glocal_env.risk import mission_risk, observed_hazards
+from glocal_env.risk import observed_hazards
 
 if TYPE_CHECKING:
     from glocal_env.mission import Mission
@@ -256,8 +256,8 @@ def vector_obs(mission: Mission, *, decision_features: bool = True) -> np.ndarra
               v.finish_after_rel_s, st.route_len, st.agent_alive, s.length_m, s.time_s, s.load, s.duration_s,
               mission.scenario.task_duration_s, r.tasks_left, mission.believed_unfinished(), st.task_released,
               len(st.failures), st.time_s)
-    if mission_risk(mission) is not None:  # else the kernel's uniform value
-        out[:, _HAZARD] = observed_hazards(mission)
+    if mission.risk is not None:  # else the kernel's uniform value
+        out[:, _HAZARD] = observed_hazards(mission.risk, st, mission.static)
     out[st.agent_alive, _TO_COME] = mission.failures_to_come / st.route_len.shape[0]
     _sync_features(mission, out, v, s)
     if not decision_features:
@@ -385,7 +385,7 @@ def dict_obs(mission: Mission, features: np.ndarray | None = None) -> list[dict[
     live = st.agent_alive[:, None]
     task_mask = (live & mission.believed_unfinished()[None, :]).astype(np.int8)
     agent_mask = (live & st.agent_alive[None, :]).astype(np.int8)
-    agents[:, :, _A_HAZARD] = observed_hazards(mission)[None, :] * st.agent_alive[:, None]
+    agents[:, :, _A_HAZARD] = observed_hazards(mission.risk, st, mission.static)[None, :] * st.agent_alive[:, None]
     if mission.static.robots_required is not None:
         tasks[st.agent_alive, :, _T_PARTNERS] = ((sc.task_robots_required - 1) / m)[None, :]
     if not st.task_released.all():

@@ -27,7 +27,7 @@ import numpy as np
 from glocal_env import dynamics
 from glocal_env.config import MissionConfig
 from glocal_env.state import MissionState
-from planners import Plan
+from planners import Plan, PlannerConfig, PlanningState, plan
 from scenarios.scenario import Scenario, generate_scenario, scenario_digest
 
 
@@ -95,8 +95,6 @@ class ScenarioPool:
 
     def _build(self, seed: int) -> PoolEntry:
         """What ``Mission(config, seed)`` builds before its first event (its scenario, plan and state)."""
-        from glocal_env.mission import build_initial_plan  # mission imports this module's type only
-
         cfg = self.config
         s_scen, s_plan = np.random.SeedSequence(seed).spawn(5)[:2]
         base = cfg.scenario if cfg.scenario is not None else generate_scenario(
@@ -113,6 +111,18 @@ class ScenarioPool:
     def __repr__(self) -> str:
         built = sum(e is not None for e in self._entries)
         return f"ScenarioPool(size={self.size}, seed={self.seed}, built={built})"
+
+
+def build_initial_plan(scenario: Scenario, planner: PlannerConfig, seed: int,
+                       n_released: int) -> tuple[dynamics.Static, Plan]:
+    """(per-scenario constants, initial plan) of ``scenario``: its plan of tasks ``0 .. n_released - 1`` (the rest
+    are new tasks not yet arrived) by ``planner`` with ``seed``; :func:`glocal_env.mission.initial_plan` without
+    the cache."""
+    state = PlanningState.initial(scenario)
+    first = state if n_released == scenario.n_tasks else PlanningState(
+        scenario, np.arange(n_released), scenario.agent_start_m, np.zeros(scenario.n_agents),
+        np.ones(scenario.n_agents, bool))
+    return dynamics.Static.build(scenario, state), plan(first, planner, seed=int(seed))
 
 
 _SHARED: OrderedDict[tuple, ScenarioPool] = OrderedDict()

@@ -33,7 +33,6 @@ import numpy as np
 
 if TYPE_CHECKING:
     from glocal_env.dynamics import Static
-    from glocal_env.mission import Mission
     from glocal_env.state import MissionState
 
 #: spawn key of the risk stream under the mission seed's SeedSequence (module docstring): far from the
@@ -166,15 +165,10 @@ def weighted_pick(options: np.ndarray, weights: np.ndarray, u: float) -> int:
     return int(options[min(int(np.searchsorted(c, u * c[-1], side="right")), options.size - 1)])
 
 
-def mission_risk(mission: Mission) -> RiskState | None:
-    """The hazards of ``mission`` (``None`` without a risk model)."""
-    return mission._schedule.risk
-
-
-def observed_hazards(mission: Mission) -> np.ndarray:
-    """(m,) float32: each live robot's current hazard, as the team sees it (with ``hazard_noise``), over the live
-    robots' mean; 1 for every live robot without a risk model (the uniform value), 0 for failed robots."""
-    st, risk = mission.state, mission_risk(mission)
+def observed_hazards(risk: RiskState | None, st: MissionState, static: Static) -> np.ndarray:
+    """(m,) float32: each live robot's current hazard in ``st``, as the team sees it (with ``hazard_noise``), over
+    the live robots' mean; 1 for every live robot without a risk model (``risk`` None: the uniform value), 0 for
+    failed robots. ``risk``: the mission's hazards (:attr:`glocal_env.mission.Mission.risk`)."""
     alive = st.agent_alive
     if risk is None:
         return alive.astype(np.float32)
@@ -184,7 +178,7 @@ def observed_hazards(mission: Mission) -> np.ndarray:
         seen = risk._seen.get(key)
         if seen is not None:
             return seen.copy()
-    h = risk.hazards(st, mission.static)  # 0 for failed robots
+    h = risk.hazards(st, static)  # 0 for failed robots
     if risk.model.hazard_noise:
         h = h * risk.noise
     total, live = h.sum(), np.count_nonzero(alive)
