@@ -73,11 +73,13 @@ CHECKPOINT_FORMAT = 1
 BID_MODES = ("decline", "positive", "decide")
 _MIN_POSITIVE_BID = 1e-3
 #: What a decider (bid mode ``"decide"``) sees: the observation features that are the same for
-#: every live robot of a round (the task under negotiation, the team, the mission) and the five
-#: decision features (``glocal_env.observation.DECISION_FEATURES``), all >= 0.
+#: every live robot of a round (the task under negotiation, the team, the mission), the five
+#: decision features (``glocal_env.observation.DECISION_FEATURES``) and ``failures_to_come``, all >= 0.
+#: A checkpoint reads the names stored in it (the shipped ``learned-adaptive``: the first twelve).
 TEAM_FEATURES: tuple[str, ...] = ("team_finish", "task_duration", "tasks_left_in_round", "live_capable_robots",
                                   "mission_progress", "failures_so_far", "time_elapsed", "replan_cost",
-                                  "repair_makespan", "replan_makespan", "background_replan", "planner_ratio")
+                                  "repair_makespan", "replan_makespan", "background_replan", "planner_ratio",
+                                  "failures_to_come")
 
 
 def team_observation(obs: np.ndarray, features: tuple[str, ...] = TEAM_FEATURES) -> np.ndarray:

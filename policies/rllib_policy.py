@@ -4,7 +4,9 @@ common policy interface.
 :func:`load` reads an RLlib algorithm checkpoint folder (the one ``Algorithm.save_to_path`` writes,
 with ``rllib_checkpoint.json``) and takes its shared RLModule: the one named in the folder's
 ``glocal_rllib.json`` (written by :func:`train.marl.rllib.train`), else the checkpoint's only
-module. Each robot's bid is the module's deterministic action (the mean of its Gaussian) for its
+module. The module reads the observation features named in ``glocal_rllib.json`` (``features``), picked
+from the env's vector by name, so a checkpoint keeps working when a later version appends features
+(a folder without the list is read by position). Each robot's bid is the module's deterministic action (the mean of its Gaussian) for its
 own observation, clipped into [-1, 1]: ``<= 0`` declines, so the policy may call the planner.
 
 Needs ``ray[rllib]`` (``pip install "glocal[rllib]"``), imported on first use. Unlike the SB3
@@ -15,6 +17,7 @@ code from it, so load only checkpoints you trust.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,19 +45,34 @@ class RllibPolicy(BidPolicy):
             and its ``Box(-1, 1, (1,))`` action.
         decision_features: the module reads the decision features (it was trained with them on):
             :func:`policies.run_episode` then asks the env for them.
+        features: the observation features the module reads, in its input order
+            (``glocal_env.observation.FEATURES`` names), or None: the env's whole vector, by position.
     """
 
-    def __init__(self, module: Any, *, decision_features: bool = False) -> None:
+    def __init__(self, module: Any, *, decision_features: bool = False,
+                 features: Sequence[str] | None = None) -> None:
         if not callable(getattr(module, "forward_inference", None)):
             raise TypeError(f"module: expected an RLlib RLModule, got {type(module).__name__}")
         self.module = module
         self.decision_features = bool(decision_features)
+        self.features = None if features is None else tuple(str(n) for n in features)
+        self._columns = None
+        if self.features is not None:
+            from glocal_env.observation import FEATURES
+
+            unknown = [n for n in self.features if n not in FEATURES]
+            if unknown:
+                raise ValueError(f"features: the checkpoint reads {unknown[0]!r}, which the env's observations do "
+                                 f"not have (glocal_env.observation.FEATURES: {', '.join(FEATURES)})")
+            self._columns = [FEATURES.index(n) for n in self.features]
         self._dist = module.get_inference_action_dist_cls()
         self._obs_shape = tuple(getattr(module.observation_space, "shape", None) or ())
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
         import torch
 
+        if self._columns is not None:
+            obs = obs[:, self._columns]
         if self._obs_shape and obs.shape[1:] != self._obs_shape:
             raise ValueError(f"observations: the RLlib module expects vectors of shape {self._obs_shape}, "
                              f"got {obs.shape[1:]}")
@@ -107,7 +125,13 @@ def load(path: str | Path) -> RllibPolicy:
         module.eval()
         _CACHE.clear()  # keep one: experiments evaluate one checkpoint at a time
         _CACHE[key] = module
-    return RllibPolicy(module, decision_features=bool(meta.get("decision_features", False)))
+    features = meta.get("features")
+    if features is not None and (not isinstance(features, list) or not all(isinstance(n, str) for n in features)):
+        raise ValueError(f"checkpoint: {meta_file} 'features' must be a list of feature names, got {features!r}")
+    try:
+        return RllibPolicy(module, decision_features=bool(meta.get("decision_features", False)), features=features)
+    except ValueError as exc:
+        raise ValueError(f"checkpoint: {path}: {exc}") from None
 
 
 _CACHE: dict[tuple[str, str, int], Any] = {}

@@ -70,7 +70,7 @@ def test_shipped_decider_is_small_declares_its_features_and_loads_by_name():
     policy = make_policy("learned-adaptive")
     assert isinstance(policy, LearnedPolicy)
     assert policy.bid_mode == "decide" and policy.decision_features
-    assert policy.features == TEAM_FEATURES
+    assert policy.features == TEAM_FEATURES[:12]  # trained before failures_to_come: it reads what it stored
     config = policy.model.glocal_train_config
     assert config["bid_mode"] == "decide" and config["planner_latency_range"] is not None
 
@@ -94,7 +94,7 @@ def test_decider_bids_are_the_min_max_auction_or_all_declines():
     for seed in range(4):
         for obs in _rounds(_small_env(planner_latency=0), seed, policy):
             bids = policy.bids(obs)
-            action = float(policy.model.predict(team_observation(obs)[None, :], deterministic=True)[0].ravel()[0])
+            action = float(policy.model.predict(team_observation(obs, policy.features)[None, :], deterministic=True)[0].ravel()[0])
             assert np.array_equal(bids, decided_bids(obs, action))
             if action > 0:
                 assert np.array_equal(bids, minmax.bids(obs))

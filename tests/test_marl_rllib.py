@@ -133,6 +133,24 @@ def test_one_ppo_iteration_in_the_driver_and_a_checkpoint_that_plays(rllib, tmp_
     result = run_episode(env, policy, seed=3)
     assert result.tasks_completed == MISSION["n_tasks"]
     assert run_episode(env, make_policy(str(checkpoint)), seed=3) == result  # deterministic bids
+    _features_are_read_by_name(checkpoint, meta)
+
+
+def _features_are_read_by_name(checkpoint: Path, meta: dict) -> None:
+    """The checkpoint names the features it reads; a later env vector with another feature still feeds them."""
+    from glocal_env import observation
+    from policies import rllib_policy
+
+    assert meta["features"] == list(observation.FEATURES)
+    obs = np.random.default_rng(0).random((4, len(observation.FEATURES)))
+    expected = rllib_policy.load(checkpoint).bids(obs)
+    with pytest.MonkeyPatch.context() as mp:  # a version with a feature inserted first
+        mp.setattr(observation, "FEATURES", ("a_new_feature", *observation.FEATURES))
+        wider = np.concatenate([np.full((4, 1), 7.0), obs], axis=1)
+        np.testing.assert_array_equal(rllib_policy.load(checkpoint).bids(wider), expected)
+    (checkpoint / rllib_policy.METADATA_FILE).write_text(json.dumps({**meta, "features": ["hazard", "no_such"]}))
+    with pytest.raises(ValueError, match="'no_such'"):
+        rllib_policy.load(checkpoint)
 
 
 @pytest.mark.slow

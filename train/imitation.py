@@ -418,7 +418,7 @@ def fit(data: Dataset, config: ImitationConfig, *, device: str = "cpu") -> tuple
 
         def export() -> ImitationPolicy:
             weights = {"robot_mean": r_mean, "robot_std": r_std, "team_mean": t_mean, "team_std": t_std,
-                       "robot_prior": np.array([float(torch.exp(log_kappa).detach().cpu())])}
+                       "robot_prior": np.array([KAPPA0 if regression else float(torch.exp(log_kappa).detach().cpu())])}
             for head, model in (("robot", robot), ("team", team)):
                 linear = [m for m in model if isinstance(m, torch.nn.Linear)]
                 for i, m in enumerate(linear):

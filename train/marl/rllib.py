@@ -299,7 +299,9 @@ def train(config: RllibConfig, out_dir: str | Path, *, ray_address: str | None =
     missions = config.mission_config()
     seeds = validation_seeds(missions)[:config.eval_missions]
     baselines = {name: validate(missions, make_policy(name), seeds) for name in BASELINES} if seeds else {}
-    metadata = {"module_id": MODULE_ID, "decision_features": True, "obs_mode": "vector",
+    from glocal_env.observation import FEATURES
+
+    metadata = {"module_id": MODULE_ID, "decision_features": True, "obs_mode": "vector", "features": list(FEATURES),
                 "train_config": config.to_dict(), "pythonhashseed": os.environ.get("PYTHONHASHSEED")}
     t0 = time.perf_counter()
     with connect(ray_address, config.num_env_runners + 1):
