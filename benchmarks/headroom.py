@@ -109,13 +109,18 @@ def versus_table(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def targets(rows: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The issue's targets (docs/headroom.md) per approach: cells significantly better / worse than the min-max
-    auction, median improvement in the better cells, cells within 1 % of rollout-K8's median."""
+    auction, median improvement in the better cells, cells within 1 % of rollout-K8's median, cells with a paired
+    signed-rank p < 0.05 against rollout-K8 and a mean paired ratio above 1."""
     from train.strategies import versus
 
     near: dict[str, int] = defaultdict(int)
+    behind: dict[str, int] = defaultdict(int)
     if any(r["approach"] == "rollout-K8" for r in rows):
+        to_rollout = paired_ratios(rows, "rollout-K8")
         for c in versus(rows, "rollout-K8"):
             near[c["approach"]] += c["ratio"] <= 1.01
+            behind[c["approach"]] += bool(c["signed_rank_p"] < ALPHA and
+                                          to_rollout[(c["n_tasks"], c["failures"], c["approach"])].mean() > 1)
     by: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for c in table:
         by[c["approach"]].append(c)
@@ -129,7 +134,8 @@ def targets(rows: list[dict[str, Any]], table: list[dict[str, Any]]) -> list[dic
                                                             for c in cs),
                     "median_ratio_in_better_cells": float(np.median([c["ratio"] for c in better])) if better else "",
                     "median_ratio_all_cells": float(np.median([c["ratio"] for c in cs])),
-                    "within_1pct_of_rollout_K8": near.get(a, "") if near else ""})
+                    "within_1pct_of_rollout_K8": near.get(a, "") if near else "",
+                    "p_below_alpha_behind_rollout_K8": behind.get(a, "") if near else ""})
     order = {a: i for i, a in enumerate(APPROACHES)}
     return sorted(out, key=lambda t: order.get(t["approach"], len(order)))
 
