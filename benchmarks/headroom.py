@@ -3,6 +3,7 @@
     python benchmarks/headroom.py run --model risk --reps 30 --out docs/results/headroom/risk-blocking
     python benchmarks/headroom.py run --model eq5 --reps 30 --out docs/results/headroom/eq5-blocking
     python benchmarks/headroom.py table docs/results/headroom/risk-blocking docs/results/headroom/risk-blocking-k32
+    python benchmarks/headroom.py pool DIR_SEED0 DIR_SEED2 ... --out OUT
     python benchmarks/headroom.py speed [--missions 10]
     python benchmarks/headroom.py decisions imitation_data.npz
 
@@ -21,6 +22,11 @@ plus the median and mean of the paired ratios), ``targets.csv`` and prints the t
 
 ``table DIR [DIR ...]``: the table and targets of the rows of several ``run`` folders of the same model,
 mode and base seed together (e.g. an expensive approach run apart), written to the first folder.
+
+``pool DIR [DIR ...] --out OUT``: one table and targets of ``run`` folders of the same grid on different base
+seeds (each folder's ``experiment.json``), every mission paired with the same mission of the min-max auction
+(repetitions numbered apart per folder): 30 repetitions per seed give 150 pairs per cell over five seeds. Only the
+approaches every folder ran are pooled.
 
 ``decisions DATA``: in the labelled decisions of ``python -m train.imitation --save-data DATA``, how often
 the expert (the rollout) picks another winner than the min-max auction, by failures still to come,
@@ -203,6 +209,46 @@ def table(args: argparse.Namespace) -> int:
     return 0
 
 
+def pool(args: argparse.Namespace) -> int:
+    """Pooled table of several base seeds' runs (module docstring)."""
+    import json
+
+    from train.experiment import read_results
+
+    rows: list[dict[str, Any]] = []
+    seeds: dict[int, str] = {}
+    grid: dict[str, Any] | None = None
+    common: set[str] = set()
+    for i, d in enumerate(args.dirs):
+        meta, path = Path(d) / "experiment.json", Path(d) / "results.csv"
+        for f in (meta, path):
+            if not f.is_file():
+                raise FileNotFoundError(f"{f} does not exist")
+        info = json.loads(meta.read_text())
+        this = {k: info.get(k) for k in ("mission", "budgets", "latency_model", "instances")}
+        if grid is not None and this != grid:
+            raise ValueError(f"dirs: {d} ran another grid than {args.dirs[0]} ({this} against {grid})")
+        grid = this
+        seed = int(info["seed"])
+        if seed in seeds:
+            raise ValueError(f"dirs: {d} and {seeds[seed]} have the same base seed {seed}; pool other seeds")
+        seeds[seed] = d
+        mine = [{**r, "rep": i * 10**6 + int(r["rep"])} for r in read_results(path)]
+        ran = {r["approach"] for r in mine}
+        common = ran if i == 0 else common & ran
+        rows += mine
+    if REFERENCE not in common:
+        raise ValueError(f"dirs: not every folder ran {REFERENCE}, the reference")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    left = sorted({r["approach"] for r in rows} - common)
+    rows = [r for r in rows if r["approach"] in common]
+    present = {r["approach"] for r in rows}
+    print(f"base seeds {sorted(seeds)}" + (f"; left out (not in every folder): {', '.join(left)}" if left else ""))
+    report(rows, out, [a for a in APPROACHES if a in present])
+    return 0
+
+
 def report(rows: list[dict[str, Any]], out: Path, approaches: Sequence[str]) -> None:
     """Write ``versus_minmax.csv`` and ``targets.csv`` to ``out``; print the markdown table and the targets."""
     from train.experiment import write_csv
@@ -343,6 +389,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     r.add_argument("--quiet", action="store_true")
     t = sub.add_parser("table", help="the table and targets of several run folders together")
     t.add_argument("dirs", nargs="+")
+    pl = sub.add_parser("pool", help="one table of the same grid's runs on several base seeds")
+    pl.add_argument("dirs", nargs="+")
+    pl.add_argument("--out", required=True, help="folder for the pooled versus_minmax.csv and targets.csv")
     s = sub.add_parser("speed", help="CPU per decision at n=150, m=10, f=3")
     s.add_argument("--missions", type=int, default=10)
     s.add_argument("--approaches", nargs="+", default=[a for a in APPROACHES if a != "planner-only"])
@@ -350,7 +399,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     dd.add_argument("data", help="labelled decisions (.npz) of python -m train.imitation --save-data")
     a = p.parse_args(argv)
     try:
-        return {"run": run, "table": table, "speed": speed, "decisions": decisions}[a.command](a)
+        return {"run": run, "table": table, "pool": pool, "speed": speed, "decisions": decisions}[a.command](a)
     except (TypeError, ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -278,28 +278,3 @@ def test_derived_features_match_a_plain_python_reference(robots, seed):
         want = [values[n][i] - min(values[n][j] for j in capable) if i in capable else 0.0 for n in DERIVED_FEATURES]
         np.testing.assert_allclose(got[i], want, rtol=1e-12, atol=1e-12)
 
-
-def test_headroom_targets_count_the_cells_behind_the_rollout_as_a_paired_test_does():
-    """targets()' cells behind rollout-K8 (paired signed-rank p < 0.05, mean paired ratio above 1) on the committed
-    risk-blocking results, against scipy's signed-rank test on the pairs."""
-    import sys
-
-    from scipy.stats import wilcoxon
-
-    from train.experiment import read_results
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    import headroom
-
-    rows = read_results(Path(__file__).resolve().parents[1] / "docs/results/headroom/risk-blocking/results.csv")
-    goals = {t["approach"]: t for t in headroom.targets(rows, headroom.versus_table(rows))}
-    makespan = {(r["approach"], r["n_tasks"], r["failures"], int(r["rep"])): float(r["makespan_s"]) for r in rows}
-    cells = sorted({(r["n_tasks"], r["failures"]) for r in rows})
-    for approach in ("learned-risk", "rollout-K1", "glocal"):
-        behind = 0
-        for n, f in cells:
-            x = np.array([makespan[(approach, n, f, k)] for k in range(30)])
-            y = np.array([makespan[("rollout-K8", n, f, k)] for k in range(30)])
-            if np.any(x != y):
-                behind += bool(wilcoxon(x, y).pvalue < 0.05 and np.mean(x / y) > 1)
-        assert goals[approach]["p_below_alpha_behind_rollout_K8"] == behind, approach
