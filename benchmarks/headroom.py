@@ -56,6 +56,9 @@ APPROACHES = ("clairvoyant", "rollout-K1", "rollout-K8", "rollout-K32", "learned
               "planner-only")
 MODELS = {"risk": "lognormal", "risk-half": "lognormal:sigma=0.25", "eq5": None}
 LABELS = {"clairvoyant": "clairvoyant (upper bound)"}
+#: The grid fields (of a run's ``experiment.json`` ``last_grid``) that pooled folders must share.
+POOLED_GRID = ("n_tasks", "n_agents", "failures", "planners", "planner_latencies_s", "disturbances", "scenario_files",
+               "ectsp_dirs")
 
 
 def factories(approaches: Iterable[str]) -> dict[str, Any]:
@@ -225,21 +228,28 @@ def pool(args: argparse.Namespace) -> int:
             if not f.is_file():
                 raise FileNotFoundError(f"{f} does not exist")
         info = json.loads(meta.read_text())
+        last = info.get("last_grid") or {}
         this = {k: info.get(k) for k in ("mission", "budgets", "latency_model", "instances")}
+        this |= {k: last.get(k) for k in POOLED_GRID}
         if grid is not None and this != grid:
-            raise ValueError(f"dirs: {d} ran another grid than {args.dirs[0]} ({this} against {grid})")
+            diff = sorted(k for k in this if this[k] != grid[k])
+            raise ValueError(f"dirs: {d} ran another grid than {args.dirs[0]} ({', '.join(diff)} differ)")
         grid = this
-        seed = int(info["seed"])
+        if not isinstance(info.get("seed"), int):
+            raise ValueError(f"dirs: {meta} has no base seed")
+        seed = info["seed"]
         if seed in seeds:
             raise ValueError(f"dirs: {d} and {seeds[seed]} have the same base seed {seed}; pool other seeds")
         seeds[seed] = d
         mine = [{**r, "rep": i * 10**6 + int(r["rep"])} for r in read_results(path)]
         ran = {r["approach"] for r in mine}
+        if REFERENCE not in ran:
+            raise ValueError(f"dirs: {d} did not run {REFERENCE}, the reference")
         common = ran if i == 0 else common & ran
         rows += mine
-    if REFERENCE not in common:
-        raise ValueError(f"dirs: not every folder ran {REFERENCE}, the reference")
     out = Path(args.out)
+    if any(out.resolve() == Path(d).resolve() for d in args.dirs):
+        raise ValueError(f"out: {out} is one of the pooled folders; give a folder of its own")
     out.mkdir(parents=True, exist_ok=True)
     left = sorted({r["approach"] for r in rows} - common)
     rows = [r for r in rows if r["approach"] in common]

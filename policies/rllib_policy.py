@@ -6,8 +6,9 @@ with ``rllib_checkpoint.json``) and takes its shared RLModule: the one named in 
 ``glocal_rllib.json`` (written by :func:`train.marl.rllib.train`), else the checkpoint's only
 module. The module reads the observation features named in ``glocal_rllib.json`` (``features``), picked
 from the env's vector by name, so a checkpoint keeps working when a later version appends features
-(a folder without the list is read by position). Each robot's bid is the module's deterministic action (the mean of its Gaussian) for its
-own observation, clipped into [-1, 1]: ``<= 0`` declines, so the policy may call the planner.
+(a folder without the list is read by position). Each robot's bid is the module's deterministic action
+(the mean of its Gaussian) for its own observation, clipped into [-1, 1]: ``<= 0`` declines, so the
+policy may call the planner.
 
 Needs ``ray[rllib]`` (``pip install "glocal[rllib]"``), imported on first use. Unlike the SB3
 checkpoints of :mod:`policies.learned`, an RLlib checkpoint is a set of pickles: loading one runs
@@ -67,11 +68,19 @@ class RllibPolicy(BidPolicy):
             self._columns = [FEATURES.index(n) for n in self.features]
         self._dist = module.get_inference_action_dist_cls()
         self._obs_shape = tuple(getattr(module.observation_space, "shape", None) or ())
+        if self.features is not None and self._obs_shape and (len(self.features),) != self._obs_shape:
+            raise ValueError(f"features: the checkpoint names {len(self.features)} features but its module reads "
+                             f"vectors of shape {self._obs_shape}")
 
     def bids(self, obs: np.ndarray) -> np.ndarray:
         import torch
 
         if self._columns is not None:
+            from glocal_env.observation import FEATURES
+
+            if obs.shape[1:] != (len(FEATURES),):
+                raise ValueError(f"observations: expected the env's vectors of {len(FEATURES)} features "
+                                 f"(glocal_env.observation.FEATURES), got shape {obs.shape[1:]}")
             obs = obs[:, self._columns]
         if self._obs_shape and obs.shape[1:] != self._obs_shape:
             raise ValueError(f"observations: the RLlib module expects vectors of shape {self._obs_shape}, "

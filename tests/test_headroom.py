@@ -53,6 +53,10 @@ def test_pool_pairs_each_mission_within_its_seed(tmp_path, capsys):
     refs = [r["makespan_s"] for rows in by_seed for r in rows if r["approach"] == "minmax-auction"]
     assert float(pooled[0]["median"]) == pytest.approx(float(np.median(mine)))
     assert float(pooled[0]["reference_median"]) == pytest.approx(float(np.median(refs)))
+    by = {(i, r["approach"], int(r["rep"])): float(r["makespan_s"]) for i, rows in enumerate(by_seed) for r in rows}
+    within_seed = [v / by[(i, "minmax-auction", k)] for (i, a, k), v in by.items() if a == "learned-risk"]
+    assert len(within_seed) == 4
+    assert float(pooled[0]["paired_ratio_mean"]) == pytest.approx(float(np.mean(within_seed)))
     assert (tmp_path / "pooled" / "targets.csv").is_file()
 
 
@@ -66,4 +70,24 @@ def test_pool_refuses_a_seed_twice_and_another_grid(tmp_path, capsys):
     assert "another grid" in capsys.readouterr().err
     assert headroom.main(["pool", str(tmp_path / "a"), str(tmp_path / "nothing"), "--out", str(tmp_path / "p")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    assert json.loads((tmp_path / "a" / "experiment.json").read_text())["seed"] == 0
+    assert headroom.main(["pool", str(tmp_path / "a"), "--out", str(tmp_path / "a")]) == 2
+    assert "one of the pooled folders" in capsys.readouterr().err
+    meta = json.loads((tmp_path / "c" / "experiment.json").read_text())
+    (tmp_path / "c" / "experiment.json").write_text(json.dumps({**meta, "seed": None}))
+    assert headroom.main(["pool", str(tmp_path / "c"), "--out", str(tmp_path / "p")]) == 2
+    assert "no base seed" in capsys.readouterr().err
+    assert not (tmp_path / "p").exists()  # nothing written on a refusal
+
+
+def test_pool_refuses_a_folder_without_the_reference(tmp_path, capsys):
+    _run(tmp_path / "a", 0)
+    assert headroom.main(["run", "--reps", "1", "--tasks", "20", "--failures", "1", "--seed", "2", "--out",
+                          str(tmp_path / "b"), "--approaches", "learned-risk", "--quiet"]) == 2  # run needs it too
+    capsys.readouterr()
+    (tmp_path / "b").mkdir(exist_ok=True)
+    meta = json.loads((tmp_path / "a" / "experiment.json").read_text())
+    (tmp_path / "b" / "experiment.json").write_text(json.dumps({**meta, "seed": 2}))
+    lines = (tmp_path / "a" / "results.csv").read_text().splitlines()
+    (tmp_path / "b" / "results.csv").write_text("\n".join([lines[0], *(x for x in lines[1:] if "minmax" not in x)]))
+    assert headroom.main(["pool", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "p")]) == 2
+    assert "did not run minmax-auction" in capsys.readouterr().err

@@ -120,7 +120,7 @@ def test_regression_fits_the_experts_relative_scores():
 
     policy, kept = imitation.fit(data, config)
     scores = imitation.candidate_scores(policy, data)
-    assert policy.kappa == pytest.approx(imitation.KAPPA0, rel=1e-6) and kept["epoch"] == config.epochs
+    assert policy.kappa == imitation.KAPPA0 and kept["epoch"] == config.epochs  # exported exactly, not float32's
     robots, nobody = slice(0, -1), slice(-1, None)
     assert error(-scores / policy.kappa, robots) < 0.5 * error(start, robots)
     assert error(-scores / policy.kappa, nobody) < 0.5 * error(start, nobody)
@@ -277,4 +277,3 @@ def test_derived_features_match_a_plain_python_reference(robots, seed):
     for i in range(robots):
         want = [values[n][i] - min(values[n][j] for j in capable) if i in capable else 0.0 for n in DERIVED_FEATURES]
         np.testing.assert_allclose(got[i], want, rtol=1e-12, atol=1e-12)
-

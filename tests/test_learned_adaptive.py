@@ -257,3 +257,21 @@ def test_team_decision_env_passes_the_pettingzoo_api_test_and_matches_the_policy
         played = run_episode(mixture, policy, seed=seed)
         assert played.to_dict() == trained.to_dict()
         assert total == pytest.approx(-trained.makespan_s / trained.initial_makespan_s, rel=1e-9)
+
+
+def test_a_decider_trained_before_failures_to_come_resumes_on_its_own_features(tmp_path):
+    """--resume from the shipped decider (twelve team features, one fewer than TEAM_FEATURES now): the team env
+    is built on the checkpoint's features and the continued checkpoint keeps them."""
+    from glocal_env.cli import main
+
+    shipped = LearnedPolicy.load(ADAPTIVE_CHECKPOINT, cache=False)
+    assert len(shipped.features) == len(TEAM_FEATURES) - 1
+    args = ["train", "--steps", "256", "--tasks", "20", "--failures", "1", "--agents", "10", "--planners", "greedy",
+            "--envs", str(shipped.model.n_envs), "--bid-mode", "decide", "--planner-latency-range", "1", "5000",
+            "--pretrain-steps", "0", "--eval-missions", "1", "--seed", "4", "--no-progress",
+            "--resume", str(ADAPTIVE_CHECKPOINT), "--out", str(tmp_path / "resumed")]
+    assert main(args) == 0
+    resumed = LearnedPolicy.load(tmp_path / "resumed" / "final.zip", cache=False)
+    assert resumed.bid_mode == "decide" and resumed.features == shipped.features
+    env = _small_env(n_agents=4)  # no step left to train (256 < its steps): the same network, the same bids
+    assert run_episode(env, resumed, seed=2).to_dict() == run_episode(env, shipped, seed=2).to_dict()

@@ -297,3 +297,57 @@ def test_the_same_config_trains_the_same_run(rllib, tmp_path):
         runs.append([[cell for i, cell in enumerate(line.split(",")) if i != 2]  # all but wall_s
                      for f in ("progress.csv", "eval.csv") for line in (tmp_path / name / f).read_text().splitlines()])
     assert runs[0] == runs[1]
+
+
+class _StubModule:
+    """An RLModule's inference surface (no ray): the action is the weighted sum of the observation's columns."""
+
+    def __init__(self, width: int):
+        import gymnasium as gym
+
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (width,), np.float32)
+        self.weights = np.linspace(0.1, 1.0, width)
+
+    def forward_inference(self, batch):
+        import torch
+
+        return {"action_dist_inputs": batch["obs"] @ torch.as_tensor(self.weights, dtype=torch.float32)[:, None]}
+
+    def get_inference_action_dist_cls(self):
+        class Dist:
+            def __init__(self, logits):
+                self.logits = logits
+
+            @classmethod
+            def from_logits(cls, logits):
+                return cls(logits)
+
+            def to_deterministic(self):
+                return self
+
+            def sample(self):
+                return self.logits
+
+        return Dist
+
+
+def test_named_features_are_picked_by_name_without_ray(monkeypatch):
+    pytest.importorskip("torch")
+    from glocal_env import observation
+    from policies.rllib_policy import RllibPolicy
+
+    names = ("hazard", "own_finish", "distance")
+    policy = RllibPolicy(_StubModule(3), features=names)
+    obs = np.random.default_rng(1).random((5, len(observation.FEATURES))) * 0.5
+    cols = [observation.FEATURES.index(n) for n in names]
+    expected = policy.bids(obs)
+    np.testing.assert_allclose(expected, (obs[:, cols] @ policy.module.weights).clip(-1, 1), rtol=1e-6)
+    with pytest.raises(ValueError, match="env's vectors"):
+        policy.bids(obs[:, :-1])
+    with pytest.raises(ValueError, match="names 2 features"):
+        RllibPolicy(_StubModule(3), features=names[:2])
+    with pytest.raises(ValueError, match="'no_such'"):
+        RllibPolicy(_StubModule(2), features=("hazard", "no_such"))
+    monkeypatch.setattr(observation, "FEATURES", ("a_new_feature", *observation.FEATURES))
+    wider = np.concatenate([np.full((5, 1), 9.0), obs], axis=1)
+    np.testing.assert_allclose(RllibPolicy(_StubModule(3), features=names).bids(wider), expected)

@@ -305,7 +305,7 @@ class TeamDecision(ParallelEnv):
     metadata = {"name": "glocal_team_decision_v0", "render_modes": []}
     AGENT = "team"
 
-    def __init__(self, config: TrainConfig):
+    def __init__(self, config: TrainConfig, features: Sequence[str] | None = None):
         from gymnasium import spaces
 
         from glocal_env import observation as obs_mod
@@ -315,7 +315,9 @@ class TeamDecision(ParallelEnv):
         self.possible_agents = [self.AGENT]
         self.agents: list[str] = []
         self.render_mode = None
-        self._space = spaces.Box(*obs_mod.bounds(TEAM_FEATURES, config.agents), dtype=np.float32)
+        #: the team vector's features (default TEAM_FEATURES; a resumed checkpoint's own)
+        self.features: tuple[str, ...] = TEAM_FEATURES if features is None else tuple(features)
+        self._space = spaces.Box(*obs_mod.bounds(self.features, config.agents), dtype=np.float32)
         self._action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.robot_observations: dict[str, np.ndarray] = {}
 
@@ -339,7 +341,8 @@ class TeamDecision(ParallelEnv):
         self.robot_observations = {a: observations[a] for a in self.mixture.agents}
         if not self.robot_observations:  # the mission is over
             return {self.AGENT: np.zeros(self._space.shape, np.float32)}
-        return {self.AGENT: team_observation(np.array(list(self.robot_observations.values()), np.float32))}
+        return {self.AGENT: team_observation(np.array(list(self.robot_observations.values()), np.float32),
+                                             self.features)}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         observations, _ = self.mixture.reset(seed=seed, options=options)
@@ -364,13 +367,16 @@ class TeamDecision(ParallelEnv):
         self.mixture.close()
 
 
-def make_vec_env(config: TrainConfig, seed: int) -> ParallelVecEnv:
-    """``config.n_envs`` mission-mixture copies (or :class:`TeamDecision` copies for bid mode
-    ``"decide"``) behind one VecEnv, seeded with ``seed``."""
+def make_vec_env(config: TrainConfig, seed: int, team_features: Sequence[str] | None = None) -> ParallelVecEnv:
+    """``config.n_envs`` mission-mixture copies (or :class:`TeamDecision` copies over ``team_features`` for bid
+    mode ``"decide"``) behind one VecEnv, seeded with ``seed``."""
     from train.vec_env import ParallelVecEnv  # stable-baselines3 (the rl extra)
 
-    env = TeamDecision if config.bid_mode == "decide" else MissionMixture
-    return ParallelVecEnv([functools.partial(env, config)] * config.n_envs, seed=seed)
+    if config.bid_mode == "decide":
+        make = functools.partial(TeamDecision, config, team_features)
+    else:
+        make = functools.partial(MissionMixture, config)
+    return ParallelVecEnv([make] * config.n_envs, seed=seed)
 
 
 def validation_seeds(config: TrainConfig) -> list[int]:
@@ -522,12 +528,15 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.threads)
     (out / "config.json").write_text(json.dumps(config.to_dict(), indent=2) + "\n")
-    venv = make_vec_env(config, seed=config.seed)
+    resumed = None if resume is None else LearnedPolicy.load(resume, cache=False)
+    # a decider resumes on the team features it was trained on (an older checkpoint may read fewer)
+    team_features = resumed.features if resumed is not None and resumed.bid_mode == "decide" else TEAM_FEATURES
+    venv = make_vec_env(config, seed=config.seed, team_features=team_features)
     seeds = validation_seeds(config)
     baselines = {name: validate(config, make_policy(name), seeds) for name in BASELINES}
     untrained = None
-    if resume is not None:
-        model = LearnedPolicy.load(resume, cache=False).model
+    if resumed is not None:
+        model = resumed.model
         model.set_env(venv)
         venv.seed(config.seed + model.num_timesteps)  # fresh missions, still reproducible
         model.set_random_seed(config.seed + model.num_timesteps)
@@ -539,11 +548,11 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
                                    "log_std_init": config.log_std_init},
                     use_sde=config.sde, sde_sample_freq=-1, seed=config.seed, device="cpu", verbose=0)
         model.glocal_bid_mode = config.bid_mode
-        model.glocal_features = TEAM_FEATURES if config.bid_mode == "decide" else tuple(FEATURES)
+        model.glocal_features = team_features if config.bid_mode == "decide" else tuple(FEATURES)
         untrained = validate(config, LearnedPolicy(model), seeds)  # the curve's starting point
         if config.pretrain_steps > 0:
             pretrain(model, config, out)
-    model.glocal_features = TEAM_FEATURES if config.bid_mode == "decide" else tuple(FEATURES)
+    model.glocal_features = tuple(team_features) if config.bid_mode == "decide" else tuple(FEATURES)
     model.glocal_bid_mode = config.bid_mode
     model.glocal_train_config = config.to_dict()
     formats = ["csv"]
