@@ -253,9 +253,8 @@ def pool(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     left = sorted({r["approach"] for r in rows} - common)
     rows = [r for r in rows if r["approach"] in common]
-    present = {r["approach"] for r in rows}
     print(f"base seeds {sorted(seeds)}" + (f"; left out (not in every folder): {', '.join(left)}" if left else ""))
-    report(rows, out, [a for a in APPROACHES if a in present])
+    report(rows, out, [a for a in APPROACHES if a in common])
     return 0
 
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from policies.base import BidPolicy
+from policies.base import BidPolicy, feature_index
 
 CHECKPOINT_MARKER = "rllib_checkpoint.json"
 """The file RLlib writes into every checkpoint folder; :func:`is_checkpoint` looks for it."""
@@ -61,11 +61,8 @@ class RllibPolicy(BidPolicy):
         if self.features is not None:
             from glocal_env.observation import FEATURES
 
-            unknown = [n for n in self.features if n not in FEATURES]
-            if unknown:
-                raise ValueError(f"features: the checkpoint reads {unknown[0]!r}, which the env's observations do "
-                                 f"not have (glocal_env.observation.FEATURES: {', '.join(FEATURES)})")
-            self._columns = [FEATURES.index(n) for n in self.features]
+            self._columns = [feature_index(n) for n in self.features]  # an unknown name: a ValueError naming it
+            self._width = len(FEATURES)
         self._dist = module.get_inference_action_dist_cls()
         self._obs_shape = tuple(getattr(module.observation_space, "shape", None) or ())
         if self.features is not None and self._obs_shape and (len(self.features),) != self._obs_shape:
@@ -76,10 +73,8 @@ class RllibPolicy(BidPolicy):
         import torch
 
         if self._columns is not None:
-            from glocal_env.observation import FEATURES
-
-            if obs.shape[1:] != (len(FEATURES),):
-                raise ValueError(f"observations: expected the env's vectors of {len(FEATURES)} features "
+            if obs.shape[1:] != (self._width,):
+                raise ValueError(f"observations: expected the env's vectors of {self._width} features "
                                  f"(glocal_env.observation.FEATURES), got shape {obs.shape[1:]}")
             obs = obs[:, self._columns]
         if self._obs_shape and obs.shape[1:] != self._obs_shape:

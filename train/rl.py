@@ -531,6 +531,7 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
     resumed = None if resume is None else LearnedPolicy.load(resume, cache=False)
     # a decider resumes on the team features it was trained on (an older checkpoint may read fewer)
     team_features = resumed.features if resumed is not None and resumed.bid_mode == "decide" else TEAM_FEATURES
+    features = tuple(team_features) if config.bid_mode == "decide" else tuple(FEATURES)  # what the network reads
     venv = make_vec_env(config, seed=config.seed, team_features=team_features)
     seeds = validation_seeds(config)
     baselines = {name: validate(config, make_policy(name), seeds) for name in BASELINES}
@@ -548,11 +549,11 @@ def train(config: TrainConfig, out_dir: str | Path, *, resume: str | Path | None
                                    "log_std_init": config.log_std_init},
                     use_sde=config.sde, sde_sample_freq=-1, seed=config.seed, device="cpu", verbose=0)
         model.glocal_bid_mode = config.bid_mode
-        model.glocal_features = team_features if config.bid_mode == "decide" else tuple(FEATURES)
+        model.glocal_features = features
         untrained = validate(config, LearnedPolicy(model), seeds)  # the curve's starting point
         if config.pretrain_steps > 0:
             pretrain(model, config, out)
-    model.glocal_features = tuple(team_features) if config.bid_mode == "decide" else tuple(FEATURES)
+    model.glocal_features = features
     model.glocal_bid_mode = config.bid_mode
     model.glocal_train_config = config.to_dict()
     formats = ["csv"]
